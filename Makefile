@@ -1,0 +1,36 @@
+# gyrocal: two commands on a fresh machine: `make demo` and `make test`.
+# uv is pinned and installed from PyPI into .tools/; .venv is built on the machine's python3
+# from uv.lock (uv never downloads an interpreter here).
+PYTHON ?= python3
+UV_VERSION := 0.13.8
+UV := .tools/bin/uv
+VENV := .venv
+PY := $(VENV)/bin/python
+export UV_PYTHON_DOWNLOADS := never
+
+.PHONY: install demo test bench firmware clean
+
+$(UV):
+	$(PYTHON) -m venv .tools
+	.tools/bin/pip install --quiet --disable-pip-version-check uv==$(UV_VERSION)
+
+$(VENV)/.installed: uv.lock pyproject.toml | $(UV)
+	$(UV) sync --frozen --python $(PYTHON) --all-extras
+	touch $@
+
+install: $(VENV)/.installed
+
+demo: install
+	$(VENV)/bin/gyrocal demo $(DEMO_ARGS)
+
+test: install
+	$(PY) -m pytest -q $(PYTEST_ARGS)
+
+bench: install
+	$(PY) -m benchmarks $(BENCH_ARGS)
+
+firmware:
+	$(MAKE) -C firmware_bridge/c cross
+
+clean:
+	rm -rf $(VENV) .tools .pytest_cache
