@@ -1,0 +1,127 @@
+"""Format detection from the content, and the ``load_recording`` entry point.
+
+Each format has a sniffer that looks at the folder listing or the first bytes/lines of the file; the
+first sniffer that recognises the input picks the reader. File extensions are never trusted alone.
+"""
+
+from __future__ import annotations
+
+import importlib
+import zipfile
+from pathlib import Path
+from typing import Callable
+
+from drivers.errors import InputFormatError
+
+from .recording import Recording
+
+__all__ = ["detect_format", "load_recording", "FORMATS"]
+
+_HEAD_BYTES = 8192
+
+
+def _head(path: Path) -> bytes:
+    with open(path, "rb") as f:
+        return f.read(_HEAD_BYTES)
+
+
+def _text_lines(head: bytes, n: int = 30) -> list[str]:
+    text = head.decode("utf-8-sig", errors="replace").replace("\r\n", "\n").replace("\r", "\n")
+    return [ln for ln in text.split("\n")[:n]]
+
+
+def _first_non_comment(lines: list[str]) -> str:
+    for ln in lines:
+        s = ln.strip()
+        if s and not s.startswith("#"):
+            return s
+    return ""
+
+
+def _is_gyrocal_csv(path: Path, head: bytes) -> bool:
+    header = {c.strip().lower() for c in _first_non_comment(_text_lines(head)).split(",")}
+    return {"t", "gx", "gy", "gz", "ax", "ay", "az"} <= header
+
+
+def _is_tyrex_dir(path: Path) -> bool:
+    from .tyrex import is_tyrex_android
+
+    return is_tyrex_android(path)
+
+
+# (format name, sniffer for folders, sniffer for files (path, head bytes), "module:function" reader)
+FORMATS: list[tuple[str, Callable[[Path], bool] | None, Callable[[Path, bytes], bool] | None, str]] = [
+    ("tyrex-android", _is_tyrex_dir, None, "app.io.tyrex:read_tyrex_android"),
+    ("gyrocal-csv", None, _is_gyrocal_csv, "app.io.gyrocal_csv:read_gyrocal_csv"),
+]
+
+
+def _register_optional() -> None:
+    """Importers of the published formats register their sniffers here (see each module)."""
+    for mod in ("app.io.xio", "app.io.mobgap", "app.io.mpu6050_mat", "app.io.sensor_logger",
+                "app.io.phyphox", "app.io.ipin"):
+        try:
+            m = importlib.import_module(mod)
+        except ModuleNotFoundError as err:
+            if err.name != mod:
+                raise
+            continue
+        for entry in getattr(m, "FORMAT_ENTRIES", []):
+            if entry[0] not in {f[0] for f in FORMATS}:
+                FORMATS.append(entry)
+
+
+_registered = False
+
+
+def detect_format(path: str | Path) -> str:
+    """The format name of ``path`` (a file or a recording folder); InputFormatError if none fits."""
+    global _registered
+    if not _registered:
+        _register_optional()
+        _registered = True
+    path = Path(path)
+    if not path.exists():
+        raise InputFormatError(path, "no such file or folder")
+    if path.is_dir():
+        for name, dir_sniff, _, _ in FORMATS:
+            if dir_sniff is not None and dir_sniff(path):
+                return name
+        listing = ", ".join(sorted(p.name for p in path.iterdir())[:8])
+        raise InputFormatError(path, f"folder not recognised as a recording (contains: {listing or 'nothing'})")
+    try:
+        head = _head(path)
+    except OSError as err:
+        raise InputFormatError(path, f"cannot read: {err.strerror or err}") from None
+    for name, _, file_sniff, _ in FORMATS:
+        if file_sniff is not None and file_sniff(path, head):
+            return name
+    # A file inside a recording folder stands for its folder (e.g. .../Texting/gyroscope.txt).
+    for name, dir_sniff, _, _ in FORMATS:
+        if dir_sniff is not None and dir_sniff(path.parent) and not zipfile.is_zipfile(path):
+            return name
+    first = _first_non_comment(_text_lines(head, 5))[:60] if b"\0" not in head[:512] else "<binary>"
+    raise InputFormatError(
+        path,
+        f"format not recognised (first line {first!r}); for another CSV pass a column mapping, "
+        "e.g. t=time:s,gx=gyro_x:dps,...",
+    )
+
+
+def _reader(name: str) -> Callable[..., Recording]:
+    for fname, _, _, target in FORMATS:
+        if fname == name:
+            mod, func = target.split(":")
+            return getattr(importlib.import_module(mod), func)
+    raise KeyError(name)
+
+
+def load_recording(path: str | Path, mapping: str | None = None) -> Recording:
+    """Read any supported recording; ``mapping`` selects the generic CSV reader (see app.io.generic_csv)."""
+    path = Path(path)
+    if mapping is not None:
+        from .generic_csv import read_generic_csv
+
+        return read_generic_csv(path, mapping)
+    name = detect_format(path)
+    return _reader(name)(path)
