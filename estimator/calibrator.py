@@ -1,0 +1,662 @@
+"""The multi-level gyro calibrator: INS mechanization + error-state KF + adaptive constraints.
+
+Data flow per epoch (``epoch_s``, 50 ms by default; epochs are cut on the samples' own time stamps so
+the result never depends on how the input is chunked):
+
+1. strapdown mechanization per sample in local-level NED (quaternion attitude with earth rate,
+   velocity with gravity and Coriolis, position), on plain floats, with the current bias and
+   scale-factor estimates removed from the raw samples (closed loop);
+2. covariance propagation once per epoch with the exact epoch integrals of C_nb, C_nb diag(omega),
+   C_nb diag(f) and f_n (so fast rotations inside an epoch are modelled right);
+3. motion detection (static / quasi-static / walking / high dynamics, stride period);
+4. constraints chosen by the motion state, each with R adapted to the measured motion:
+   level 1 pseudo-position (r = anchor), pseudo-velocity (v = v_walk, zero when still), stride
+   displacement (r(t1) - r(t0) = v_walk T over one gait cycle), zero rate when lying still; level 2
+   accelerometer (tight: specific force; loose: roll/pitch as a 2-D tilt) and magnetometer (vector,
+   with the hard iron learnt online and R adapted to the field's norm and dip);
+5. evaluation: a bias axis is *published* only when its sigma is small and the recent innovations are
+   consistent (NIS); every update yields an ``UpdateRecord``.
+
+Pure and deterministic: numpy and math only, no I/O, no clocks, no random numbers.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from .alignment import level_only
+from .earth import DEG, earth_rate_n_rad_s, normal_gravity_m_s2
+from .eskf import ErrorStateFilter
+from .layout import N_STATES, SL
+from .magcal import HardIronCollector
+from .motion import MotionDetector, MotionStats
+from .rotation import dcm_to_quat, quat_from_rotvec, quat_mul, quat_normalize, quat_to_dcm, skew
+from .types import CalibrationState, UpdateRecord
+
+__all__ = ["CalibratorConfig", "Calibrator", "run_calibrator"]
+
+NAN3 = (math.nan, math.nan, math.nan)
+
+
+@dataclass(frozen=True)
+class CalibratorConfig:
+    """One configuration for every context (no per-context tuning). Units in the names."""
+
+    latitude_deg: float = 45.0
+    epoch_s: float = 0.05
+    accel_coupling: str = "tight"            # "tight" (specific force) or "loose" (roll/pitch)
+    use_mag: bool = True
+    use_stride: bool = True                  # beyond the paper: stride displacement constraint
+    use_zero_rate: bool = True               # beyond the paper: zero-rate update when lying still
+    learn_scale_factors: bool = True
+    # priors (1 sigma)
+    gyro_bias_sigma0_dps: float = 6.0        # biases of up to 10 deg/s are learnt without retuning
+    accel_bias_sigma0_m_s2: float = 0.2
+    gyro_scale_sigma0: float = 0.01          # ~1 % prior (see issue #2 notes)
+    accel_scale_sigma0: float = 0.01
+    att_sigma0_deg: float = 5.0
+    vel_sigma0_m_s: float = 1.0
+    # process noise
+    gyro_arw_dps_sqrt_hz: float = 0.02       # includes unmodelled errors (quantisation, timing)
+    accel_vrw_m_s2_sqrt_hz: float = 0.02
+    gyro_bias_tau_s: float = 3600.0
+    gyro_bias_rw_dps_sqrt_s: float = 0.002   # drift of the bias (temperature, instability)
+    accel_bias_tau_s: float = 3600.0
+    accel_bias_rw_m_s2_sqrt_s: float = 0.001
+    scale_tau_s: float = 36000.0
+    v_walk_rw_m_s_sqrt_s: float = 0.25       # walking speed changes
+    v_walk_turn_gain: float = 1.0            # extra v_walk noise while the walker turns
+    hard_iron_rw_uT_sqrt_s: float = 0.01
+    field_rw_uT_sqrt_s: float = 0.02
+    # constraint noise floors
+    stride_sigma_m: float = 0.06
+    mag_sigma_uT: float = 1.5
+    # evaluation before publishing
+    publish_sigma_dps: float = 0.05
+    publish_nis_max: float = 3.0
+    scale_learning_bias_sigma_dps: float = 0.15
+    # saved calibration used as prior (rad/s), optional
+    prior_gyro_bias_rad_s: tuple[float, float, float] | None = None
+    prior_gyro_bias_sigma_rad_s: tuple[float, float, float] | None = None
+
+
+@dataclass
+class _Epoch:
+    """Integrals accumulated by the mechanization over one epoch."""
+
+    dt: float = 0.0
+    C: np.ndarray = field(default_factory=lambda: np.zeros((3, 3)))
+    Cw: np.ndarray = field(default_factory=lambda: np.zeros((3, 3)))
+    Cf: np.ndarray = field(default_factory=lambda: np.zeros((3, 3)))
+    fn: np.ndarray = field(default_factory=lambda: np.zeros(3))
+
+
+class Calibrator:
+    """Push samples in; get one ``CalibrationState`` per completed epoch.
+
+    ``push(t_s, gyro_rad_s, accel_m_s2, mag_uT=None, temp_C=None)`` takes arrays of any length (a
+    single sample is a length-1 batch). ``mag_uT`` rows of NaN mean "no new magnetometer reading".
+    ``finish()`` processes the last partial epoch.
+    """
+
+    def __init__(self, config: CalibratorConfig | None = None) -> None:
+        self.cfg = cfg = config or CalibratorConfig()
+        if cfg.accel_coupling not in ("tight", "loose"):
+            raise ValueError("accel_coupling must be 'tight' or 'loose'")
+        lat = cfg.latitude_deg * DEG
+        self.g = normal_gravity_m_s2(lat)
+        self.w_ie_n = np.array(earth_rate_n_rad_s(lat))
+        self._pending: list[np.ndarray] = []
+        self._pending_n = 0
+        self._t_epoch_end: float | None = None
+        self._initialized = False
+        self._last_t: float | None = None
+        self._nominal_dt: float | None = None
+        self._dts: list[float] = []
+        self.n_epochs = 0
+        self.n_samples = 0
+        self.n_gaps = 0
+
+    # ------------------------------------------------------------------ public API
+    def push(self, t_s, gyro_rad_s, accel_m_s2, mag_uT=None, temp_C=None) -> list[CalibrationState]:
+        t = np.atleast_1d(np.asarray(t_s, dtype=float))
+        n = t.shape[0]
+        if n == 0:
+            return []
+        block = np.full((n, 10), np.nan)
+        block[:, 0] = t
+        block[:, 1:4] = np.asarray(gyro_rad_s, dtype=float).reshape(n, 3)
+        block[:, 4:7] = np.asarray(accel_m_s2, dtype=float).reshape(n, 3)
+        if mag_uT is not None:
+            block[:, 7:10] = np.asarray(mag_uT, dtype=float).reshape(n, 3)
+        if not np.isfinite(block[:, :7]).all():
+            raise ValueError("non-finite time, gyro or accelerometer value pushed")
+        self._pending.append(block)
+        self._pending_n += n
+        return self._drain(final=False)
+
+    def finish(self) -> list[CalibrationState]:
+        return self._drain(final=True)
+
+    # ------------------------------------------------------------------ epoch cutting
+    def _drain(self, final: bool) -> list[CalibrationState]:
+        if not self._pending:
+            return []
+        data = np.vstack(self._pending) if len(self._pending) > 1 else self._pending[0]
+        self._pending, self._pending_n = [], 0
+        out: list[CalibrationState] = []
+        if not self._initialized:
+            # wait for 0.25 s of data to level the device and learn the rate
+            if data[-1, 0] - data[0, 0] < 0.25 and not final:
+                self._pending, self._pending_n = [data], data.shape[0]
+                return out
+            self._initialize(data)
+        i = 0
+        n = data.shape[0]
+        t = data[:, 0]
+        while i < n:
+            end_t = self._t_epoch_end
+            j = int(np.searchsorted(t, end_t, side="left"))
+            if j >= n and not final:
+                break  # epoch not complete yet: keep the rest pending
+            j = max(j, i + 1) if j < n else n
+            out.append(self._process_epoch(data[i:j]))
+            i = j
+            self._t_epoch_end = end_t + self.cfg.epoch_s
+            while i < n and t[i] >= self._t_epoch_end + self.cfg.epoch_s:
+                self._t_epoch_end += self.cfg.epoch_s  # gap: skip empty epochs
+        if i < n:
+            self._pending, self._pending_n = [data[i:]], n - i
+        return out
+
+    # ------------------------------------------------------------------ initialisation
+    def _initialize(self, data: np.ndarray) -> None:
+        cfg = self.cfg
+        t = data[:, 0]
+        dts = np.diff(t)
+        dts = dts[dts > 0]
+        self._nominal_dt = float(np.median(dts)) if dts.size else 0.01
+        rate = 1.0 / self._nominal_dt
+        k = max(1, int(0.25 * rate))
+        f0 = data[:k, 4:7].mean(axis=0)
+        C_nb = level_only(f0)
+        self.q_nb = dcm_to_quat(C_nb)
+        self.v_n = [0.0, 0.0, 0.0]
+        self.r_n = [0.0, 0.0, 0.0]
+        self.v_walk = np.zeros(3)
+        self.r_clone = np.zeros(3)
+        self.bg = np.zeros(3)
+        self.ba = np.zeros(3)
+        self.sg = np.zeros(3)
+        self.sa = np.zeros(3)
+        self.hard_iron = np.zeros(3)
+        self.field_nd = np.zeros(2)
+        self.mag_ready = False
+        P0 = np.zeros((N_STATES, N_STATES))
+
+        def setd(sl, sig):
+            idx = np.arange(sl.start, sl.stop)
+            P0[idx, idx] = np.broadcast_to(np.asarray(sig, float) ** 2, (len(idx),))
+
+        setd(SL.pos, 0.01)
+        setd(SL.vel, cfg.vel_sigma0_m_s)
+        setd(SL.att, [cfg.att_sigma0_deg * DEG] * 2 + [10 * DEG])
+        bg_sig = cfg.gyro_bias_sigma0_dps * DEG
+        if cfg.prior_gyro_bias_rad_s is not None:
+            self.bg = np.array(cfg.prior_gyro_bias_rad_s, float)
+            bg_sig = np.array(cfg.prior_gyro_bias_sigma_rad_s or [bg_sig] * 3, float)
+        setd(SL.gyro_bias, bg_sig)
+        setd(SL.accel_bias, cfg.accel_bias_sigma0_m_s2)
+        setd(SL.gyro_scale, cfg.gyro_scale_sigma0 if cfg.learn_scale_factors else 0.0)
+        setd(SL.accel_scale, cfg.accel_scale_sigma0 if cfg.learn_scale_factors else 0.0)
+        setd(SL.v_walk, [1.5, 1.5, 0.1])
+        self.kf = ErrorStateFilter(P0)
+        self.kf.clone(SL.r_clone, SL.pos)
+        self.kf.consider[SL.gyro_scale] = True
+        self.kf.consider[SL.accel_scale] = True
+        self.kf.consider[SL.mag_hard_iron] = True
+        self.kf.consider[SL.mag_field] = True
+        self.motion = MotionDetector(rate, self.g)
+        self.mag_collector = HardIronCollector()
+        self._t_epoch_end = float(t[0]) + cfg.epoch_s
+        self._last_t = float(t[0]) - self._nominal_dt
+        self._window_t0 = float(t[0])
+        self._window_kind = "none"
+        self._epoch_counter = 0
+        self._v_sum = np.zeros(3)
+        self._v_sq = np.zeros(3)
+        self._v_n = 0
+        self._v_std = 0.5
+        self._nis_ema = 1.0
+        self._published = [False, False, False]
+        self._published_bias = list(NAN3)
+        self._scale_learning = False
+        self._t0 = float(t[0])
+        self._yaw_rate_ema = 0.0
+        self._mag_ref_norm = None
+        self._initialized = True
+
+    # ------------------------------------------------------------------ one epoch
+    def _process_epoch(self, blk: np.ndarray) -> CalibrationState:
+        cfg = self.cfg
+        self.n_epochs += 1
+        self._epoch_counter += 1
+        records: list[UpdateRecord] = []
+        active: list[str] = []
+        ep, mag_sample, q_at_mag = self._mechanize(blk)
+        t_end = self._last_t
+        self._propagate(ep)
+        self.motion.push(blk[:, 4:7], blk[:, 1:4] - self.bg)
+        ms = self.motion.evaluate()
+        C_nb = quat_to_dcm(self.q_nb)
+
+        # yaw rate of the walker (nav frame), smoothed, to loosen v_walk while turning
+        w_n = C_nb @ (blk[-1, 1:4] - self.bg)
+        a = min(1.0, ep.dt / 1.0)
+        self._yaw_rate_ema += a * (abs(w_n[2]) - self._yaw_rate_ema)
+
+        def apply(name, z, H, R, gate=True, why="ok"):
+            dx, rec = self.kf.update(t_end, name, z, H, R, gate=gate, reason_if_ok=why)
+            records.append(rec)
+            if dx is not None:
+                self._inject(dx)
+                if name not in active:
+                    active.append(name)
+                r = rec.nis / max(1, rec.dof)
+                self._nis_ema += 0.05 * (min(r, 20.0) - self._nis_ema)
+            return dx is not None
+
+        state = ms.state
+        every4 = self._epoch_counter % 4 == 0
+        every2 = self._epoch_counter % 2 == 0
+        I3 = np.eye(3)
+
+        # ---- level 1: windows (stride / anchor) ----------------------------------------
+        window_kind = {"static": "anchor", "quasi_static": "anchor", "walking": "stride",
+                       "high_dynamics": "free"}[state]
+        if window_kind != self._window_kind:
+            self._start_window(window_kind, t_end)
+        elapsed = t_end - self._window_t0
+        if window_kind == "stride" and cfg.use_stride and ms.stride_period_s > 0:
+            if elapsed >= ms.stride_period_s - 0.5 * self._nominal_dt:
+                z, H = self._displacement_obs(elapsed)
+                sig = cfg.stride_sigma_m + 0.4 * (1.0 - ms.periodicity) + 0.02 * elapsed
+                apply("stride", z, H, np.full(3, sig**2))
+                self._start_window("stride", t_end)
+        elif window_kind == "free" and elapsed >= 1.0:
+            z, H = self._displacement_obs(elapsed)
+            sig = 0.3 + 0.3 * elapsed
+            apply("pseudo_position", z, H, np.full(3, sig**2))
+            self._start_window("free", t_end)
+        elif window_kind == "anchor" and every4:
+            z, H = self._displacement_obs(0.0)  # r = anchor (v_walk is held at zero)
+            sig = 0.005 if state == "static" else 0.01 + 0.05 * ms.accel_std_m_s2
+            apply("pseudo_position", z, H, np.full(3, sig**2))
+            if elapsed > 10.0:
+                self._start_window("anchor", t_end)
+
+        # pseudo-velocity, R from the velocity variation seen over the last window
+        if every4:
+            H = np.zeros((3, N_STATES))
+            H[:, SL.vel] = I3
+            if state in ("static", "quasi_static"):
+                z = -np.array(self.v_n)
+                sig = 0.01 if state == "static" else 0.02 + 0.1 * ms.accel_std_m_s2
+            else:
+                H[:, SL.v_walk] = -I3
+                z = -(np.array(self.v_n) - self.v_walk)
+                sig = 0.1 + 1.2 * self._v_std
+            apply("pseudo_velocity", z, H, np.full(3, sig**2))
+            # v_walk: zero when still; vertical zero when walking (flat floor)
+            if state in ("static", "quasi_static"):
+                H = np.zeros((3, N_STATES))
+                H[:, SL.v_walk] = I3
+                apply("walk_level", -self.v_walk, H, np.full(3, 0.02**2), gate=False)
+            else:
+                H = np.zeros((1, N_STATES))
+                H[0, SL.v_walk.start + 2] = 1.0
+                apply("walk_level", np.array([-self.v_walk[2]]), H, np.array([0.05**2]), gate=False)
+
+        # zero angular rate when lying still (beyond the paper)
+        if state == "static" and cfg.use_zero_rate:
+            w_meas = blk[:, 1:4].mean(axis=0)
+            w_true_b = C_nb.T @ self.w_ie_n
+            w_pred = w_true_b * (1.0 + self.sg) + self.bg
+            H = np.zeros((3, N_STATES))
+            H[:, SL.gyro_bias] = I3
+            H[:, SL.gyro_scale] = np.diag(w_true_b)
+            noise = (cfg.gyro_arw_dps_sqrt_hz * DEG) ** 2 / max(ep.dt, 1e-3)
+            R = np.full(3, noise + ms.gyro_std_rad_s**2 / blk.shape[0] + (0.003 * DEG) ** 2)
+            apply("zero_rate", w_meas - w_pred, H, R)
+
+        # ---- level 2: accelerometer ------------------------------------------------------
+        if every2:
+            f_b = blk[-1, 4:7]
+            sig_a = 0.05 + 0.3 * ms.accel_dev_m_s2 + 0.8 * ms.accel_std_m_s2
+            if cfg.accel_coupling == "tight":
+                g_n = np.array([0.0, 0.0, self.g])
+                f_pred = -C_nb.T @ g_n * (1.0 + self.sa) + self.ba
+                f_nom = -C_nb.T @ g_n
+                H = np.zeros((3, N_STATES))
+                H[:, SL.att] = -C_nb.T @ skew(g_n) * (1.0 + self.sa)[:, None]
+                H[:, SL.accel_bias] = I3
+                H[:, SL.accel_scale] = np.diag(f_nom)
+                apply("accel_tight", f_b - f_pred, H, np.full(3, sig_a**2))
+            else:
+                f_c = (f_b - self.ba) / (1.0 + self.sa)
+                d_acc_b = -f_c / np.linalg.norm(f_c)
+                u = C_nb @ d_acc_b
+                H = np.zeros((2, N_STATES))
+                H[0, SL.att.start + 1] = -1.0
+                H[1, SL.att.start + 0] = 1.0
+                sig_t = sig_a / self.g
+                apply("accel_loose", u[:2], H, np.full(2, sig_t**2))
+
+        # ---- level 2: magnetometer -------------------------------------------------------
+        if cfg.use_mag and mag_sample is not None:
+            C_at = quat_to_dcm(q_at_mag)
+            if not self.mag_ready:
+                if every2:
+                    self.mag_collector.add(t_end, mag_sample, C_at[2, :])
+                if self._epoch_counter % 20 == 0:
+                    fit = self.mag_collector.fit()
+                    if fit is not None:
+                        self._init_mag(fit, mag_sample, C_at)
+            elif every2:
+                self._mag_update(mag_sample, C_at, t_end, apply, records)
+
+        # ---- evaluation and publishing ------------------------------------------------------
+        bg_sig = self.kf.sigma(SL.gyro_bias)
+        if cfg.learn_scale_factors and not self._scale_learning:
+            if float(bg_sig.max()) < cfg.scale_learning_bias_sigma_dps * DEG:
+                self._scale_learning = True
+                self.kf.consider[SL.gyro_scale] = False
+                self.kf.consider[SL.accel_scale] = False
+        consistent = self._nis_ema < cfg.publish_nis_max
+        for ax in range(3):
+            if consistent and bg_sig[ax] < cfg.publish_sigma_dps * DEG and state != "high_dynamics":
+                self._published[ax] = True
+                self._published_bias[ax] = float(self.bg[ax])
+        C_nb = quat_to_dcm(self.q_nb)
+        return CalibrationState(
+            t_s=t_end,
+            gyro_bias_rad_s=(float(self.bg[0]), float(self.bg[1]), float(self.bg[2])),
+            gyro_bias_sigma_rad_s=(float(bg_sig[0]), float(bg_sig[1]), float(bg_sig[2])),
+            gyro_scale=(float(self.sg[0]), float(self.sg[1]), float(self.sg[2])),
+            gyro_scale_sigma=tuple(float(v) for v in self.kf.sigma(SL.gyro_scale)),
+            accel_bias_m_s2=(float(self.ba[0]), float(self.ba[1]), float(self.ba[2])),
+            q_nb=tuple(float(v) for v in self.q_nb),
+            pos_n_m=tuple(float(v) for v in self.r_n),
+            vel_n_m_s=tuple(float(v) for v in self.v_n),
+            motion=state,
+            active=tuple(active),
+            published=tuple(self._published),
+            published_bias_rad_s=tuple(self._published_bias),
+            mag_calibrated=self.mag_ready,
+            mag_hard_iron_uT=tuple(float(v) for v in self.hard_iron) if self.mag_ready else None,
+            stride_period_s=ms.stride_period_s,
+            records=tuple(records),
+        )
+
+    # ------------------------------------------------------------------ mechanization
+    def _mechanize(self, blk: np.ndarray):
+        """Strapdown over the epoch's samples (plain floats); returns the epoch integrals."""
+        bgx, bgy, bgz = (float(v) for v in self.bg)
+        sgx, sgy, sgz = (float(v) for v in self.sg)
+        bax, bay, baz = (float(v) for v in self.ba)
+        sax, say, saz = (float(v) for v in self.sa)
+        wie = self.w_ie_n
+        g = self.g
+        q = self.q_nb
+        vN, vE, vD = self.v_n
+        rN, rE, rD = self.r_n
+        last_t = self._last_t
+        nominal = self._nominal_dt
+        max_dt = 5.0 * nominal
+        C = [0.0] * 9
+        Cw = [0.0] * 9
+        Cf = [0.0] * 9
+        fn = [0.0, 0.0, 0.0]
+        T = 0.0
+        vs = [0.0, 0.0, 0.0]
+        vq = [0.0, 0.0, 0.0]
+        mag_sample = None
+        q_at_mag = None
+        rows = blk.tolist()
+        wN, wE, wD = float(wie[0]), float(wie[1]), float(wie[2])
+        for row in rows:
+            t = row[0]
+            dt = t - last_t
+            if dt <= 0.0:
+                continue
+            if dt > max_dt:
+                self.n_gaps += 1
+                self._gap(dt)
+                dt = nominal
+            last_t = t
+            gx = (row[1] - bgx) / (1.0 + sgx)
+            gy = (row[2] - bgy) / (1.0 + sgy)
+            gz = (row[3] - bgz) / (1.0 + sgz)
+            ax = (row[4] - bax) / (1.0 + sax)
+            ay = (row[5] - bay) / (1.0 + say)
+            az = (row[6] - baz) / (1.0 + saz)
+            # attitude: body rotation, then the nav frame's rotation (earth rate)
+            q = quat_mul(q, quat_from_rotvec(gx * dt, gy * dt, gz * dt))
+            q = quat_mul(quat_from_rotvec(-wN * dt, -wE * dt, -wD * dt), q)
+            w, x, y, z = q
+            c00 = 1 - 2 * (y * y + z * z); c01 = 2 * (x * y - w * z); c02 = 2 * (x * z + w * y)
+            c10 = 2 * (x * y + w * z); c11 = 1 - 2 * (x * x + z * z); c12 = 2 * (y * z - w * x)
+            c20 = 2 * (x * z - w * y); c21 = 2 * (y * z + w * x); c22 = 1 - 2 * (x * x + y * y)
+            fN = c00 * ax + c01 * ay + c02 * az
+            fE = c10 * ax + c11 * ay + c12 * az
+            fD = c20 * ax + c21 * ay + c22 * az
+            # velocity: specific force + gravity - Coriolis
+            aN = fN - 2 * (wE * vD - wD * vE)
+            aE = fE - 2 * (wD * vN - wN * vD)
+            aD = fD + g - 2 * (wN * vE - wE * vN)
+            nN = vN + aN * dt; nE = vE + aE * dt; nD = vD + aD * dt
+            rN += 0.5 * (vN + nN) * dt; rE += 0.5 * (vE + nE) * dt; rD += 0.5 * (vD + nD) * dt
+            vN, vE, vD = nN, nE, nD
+            # epoch integrals for the covariance propagation
+            C[0] += c00 * dt; C[1] += c01 * dt; C[2] += c02 * dt
+            C[3] += c10 * dt; C[4] += c11 * dt; C[5] += c12 * dt
+            C[6] += c20 * dt; C[7] += c21 * dt; C[8] += c22 * dt
+            gxd, gyd, gzd = row[1] * dt, row[2] * dt, row[3] * dt
+            Cw[0] += c00 * gxd; Cw[1] += c01 * gyd; Cw[2] += c02 * gzd
+            Cw[3] += c10 * gxd; Cw[4] += c11 * gyd; Cw[5] += c12 * gzd
+            Cw[6] += c20 * gxd; Cw[7] += c21 * gyd; Cw[8] += c22 * gzd
+            axd, ayd, azd = row[4] * dt, row[5] * dt, row[6] * dt
+            Cf[0] += c00 * axd; Cf[1] += c01 * ayd; Cf[2] += c02 * azd
+            Cf[3] += c10 * axd; Cf[4] += c11 * ayd; Cf[5] += c12 * azd
+            Cf[6] += c20 * axd; Cf[7] += c21 * ayd; Cf[8] += c22 * azd
+            fn[0] += fN * dt; fn[1] += fE * dt; fn[2] += fD * dt
+            T += dt
+            vs[0] += vN; vs[1] += vE; vs[2] += vD
+            vq[0] += vN * vN; vq[1] += vE * vE; vq[2] += vD * vD
+            if row[7] == row[7]:  # a new magnetometer reading (not NaN)
+                mag_sample = np.array(row[7:10])
+                q_at_mag = q
+        self.q_nb = quat_normalize(q)
+        self.v_n = [vN, vE, vD]
+        self.r_n = [rN, rE, rD]
+        self._last_t = last_t
+        self.n_samples += len(rows)
+        # velocity spread over the current window (for the pseudo-velocity R)
+        self._v_sum += vs
+        self._v_sq += vq
+        self._v_n += len(rows)
+        ep = _Epoch(T, np.array(C).reshape(3, 3), np.array(Cw).reshape(3, 3),
+                    np.array(Cf).reshape(3, 3), np.array(fn))
+        return ep, mag_sample, q_at_mag
+
+    def _gap(self, dt: float) -> None:
+        """A gap in the data: the motion during it is unknown, so inflate attitude and velocity."""
+        P = self.kf.P
+        idx = np.arange(SL.att.start, SL.att.stop)
+        P[idx, idx] += (0.5 * dt) ** 2  # up to ~30 deg/s of unseen rotation
+        idx = np.arange(SL.vel.start, SL.vel.stop)
+        P[idx, idx] += (1.0 * dt) ** 2
+
+    # ------------------------------------------------------------------ covariance propagation
+    def _propagate(self, ep: _Epoch) -> None:
+        cfg = self.cfg
+        T = ep.dt
+        if T <= 0:
+            return
+        n = N_STATES
+        Phi = np.eye(n)
+        Fn = skew(ep.fn)  # integral of [f_n x]
+        Wie = skew(self.w_ie_n) * T
+        a, v, r = SL.att, SL.vel, SL.pos
+        bg, ba, sg, sa = SL.gyro_bias, SL.accel_bias, SL.gyro_scale, SL.accel_scale
+        Phi[a, a] -= Wie
+        Phi[a, bg] = -ep.C
+        Phi[a, sg] = -ep.Cw
+        Phi[v, a] = -Fn
+        Phi[v, v] -= 2.0 * Wie
+        Phi[v, ba] = -ep.C
+        Phi[v, sa] = -ep.Cf
+        Phi[v, bg] = 0.5 * Fn @ ep.C
+        Phi[v, sg] = 0.5 * Fn @ ep.Cw
+        Phi[r, v] = np.eye(3) * T
+        Phi[r, a] = -0.5 * Fn * T
+        Phi[r, ba] = -0.5 * ep.C * T
+        eg = math.exp(-T / cfg.gyro_bias_tau_s)
+        ea = math.exp(-T / cfg.accel_bias_tau_s)
+        es = math.exp(-T / cfg.scale_tau_s)
+        for sl, e in ((bg, eg), (ba, ea), (sg, es), (sa, es)):
+            idx = np.arange(sl.start, sl.stop)
+            Phi[idx, idx] = e
+        Q = np.zeros(n)
+        Q[a] = (cfg.gyro_arw_dps_sqrt_hz * DEG) ** 2 * T
+        Q[v] = cfg.accel_vrw_m_s2_sqrt_hz**2 * T
+        Q[r] = (cfg.accel_vrw_m_s2_sqrt_hz * T) ** 2 * T / 3
+        Q[bg] = (cfg.gyro_bias_rw_dps_sqrt_s * DEG) ** 2 * T
+        Q[ba] = cfg.accel_bias_rw_m_s2_sqrt_s**2 * T
+        turn = cfg.v_walk_turn_gain * 1.3 * self._yaw_rate_ema
+        qvw = (cfg.v_walk_rw_m_s_sqrt_s**2 + turn**2) * T
+        Q[SL.v_walk] = [qvw, qvw, 0.01**2 * T]
+        if self.mag_ready:
+            Q[SL.mag_hard_iron] = cfg.hard_iron_rw_uT_sqrt_s**2 * T
+            Q[SL.mag_field] = cfg.field_rw_uT_sqrt_s**2 * T
+        self.kf.propagate(Phi, np.diag(Q))
+
+    # ------------------------------------------------------------------ constraints helpers
+    def _start_window(self, kind: str, t_s: float) -> None:
+        self.r_clone = np.array(self.r_n)
+        self.kf.clone(SL.r_clone, SL.pos)
+        self._window_kind = kind
+        self._window_t0 = t_s
+        if self._v_n > 1:
+            mean = self._v_sum / self._v_n
+            var = np.maximum(self._v_sq / self._v_n - mean**2, 0.0)
+            self._v_std = float(np.sqrt(var[:2].sum()))
+        self._v_sum[:] = 0.0
+        self._v_sq[:] = 0.0
+        self._v_n = 0
+
+    def _displacement_obs(self, elapsed: float):
+        """z, H for r(t) - r_clone - v_walk * elapsed = 0."""
+        H = np.zeros((3, N_STATES))
+        H[:, SL.pos] = np.eye(3)
+        H[:, SL.r_clone] = -np.eye(3)
+        H[:, SL.v_walk] = -elapsed * np.eye(3)
+        z = -(np.array(self.r_n) - self.r_clone - self.v_walk * elapsed)
+        return z, H
+
+    def _init_mag(self, fit, m_b: np.ndarray, C_nb: np.ndarray) -> None:
+        """Start using the magnetometer: set hard iron and field, re-reference heading to magnetic
+        north, forget the (meaningless so far) heading and its correlations."""
+        self.hard_iron = fit.hard_iron_uT.copy()
+        m_n = C_nb @ (m_b - self.hard_iron)
+        yaw_off = math.atan2(m_n[1], m_n[0])
+        self._rotate_nav(-yaw_off)
+        B_d = fit.field_down_uT
+        B_h = math.sqrt(max(fit.field_uT**2 - B_d**2, 1.0))
+        self.field_nd = np.array([B_h, B_d])
+        w, V = np.linalg.eigh(fit.cov_uT2 + np.eye(3) * 0.5**2)
+        cov_h = (V * np.minimum(w, 100.0**2)) @ V.T  # cap the unobservable direction at 100 uT
+        self.kf.reset_block(SL.mag_hard_iron, cov_h)
+        P = self.kf.P
+        self.kf.reset_block(SL.mag_field, np.diag([2.0**2, 3.0**2]))
+        iz = SL.att.start + 2
+        P[iz, :] = 0.0
+        P[:, iz] = 0.0
+        P[iz, iz] = (20 * DEG) ** 2
+        self.kf.consider[SL.mag_hard_iron] = False
+        self.kf.consider[SL.mag_field] = False
+        self._mag_ref_norm = fit.field_uT
+        self._mag_ref_dip = B_d / fit.field_uT
+        self.mag_ready = True
+
+    def _rotate_nav(self, yaw: float) -> None:
+        """Rotate the navigation frame about down by ``yaw`` (a new heading reference)."""
+        c, s = math.cos(yaw), math.sin(yaw)
+        Rz = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+        self.q_nb = quat_normalize(quat_mul(dcm_to_quat(Rz), self.q_nb))
+        self.v_n = list(Rz @ np.array(self.v_n))
+        self.r_n = list(Rz @ np.array(self.r_n))
+        self.v_walk = Rz @ self.v_walk
+        self.r_clone = Rz @ self.r_clone
+        T = np.eye(N_STATES)
+        for sl in (SL.pos, SL.vel, SL.att, SL.v_walk, SL.r_clone):
+            T[sl, sl] = Rz
+        self.kf.transform(T)
+
+    def _mag_update(self, m_b, C_nb, t_s, apply, records: list) -> None:
+        cfg = self.cfg
+        m_n = np.array([self.field_nd[0], 0.0, self.field_nd[1]])
+        m_pred = C_nb.T @ m_n + self.hard_iron
+        z = m_b - m_pred
+        # disturbance: norm and dip of the calibrated field against the learnt reference
+        mc = m_b - self.hard_iron
+        norm = float(np.linalg.norm(mc))
+        ref = float(np.linalg.norm(m_n))
+        dip = float(C_nb[2, :] @ mc) / max(norm, 1e-6)
+        d_norm = abs(norm - ref)
+        d_dip = abs(dip - self.field_nd[1] / max(ref, 1e-6)) * ref
+        sig = cfg.mag_sigma_uT + 1.0 * d_norm + 1.0 * d_dip
+        H = np.zeros((3, N_STATES))
+        H[:, SL.att] = C_nb.T @ skew(m_n)
+        H[:, SL.mag_hard_iron] = np.eye(3)
+        H[:, SL.mag_field] = C_nb.T[:, [0, 2]]
+        if d_norm > 0.25 * ref or d_dip > 0.25 * ref:
+            records.append(UpdateRecord(t_s, "mag", tuple(z.tolist()), (math.nan,) * 3, math.nan, 3,
+                                        (sig**2,) * 3, False,
+                                        f"mag disturbed: |B| off by {d_norm:.1f} uT, dip by {d_dip:.1f} uT"))
+            return
+        apply("mag", z, H, np.full(3, sig**2))
+
+    # ------------------------------------------------------------------ closed-loop injection
+    def _inject(self, dx: np.ndarray) -> None:
+        d = dx[SL.pos]
+        self.r_n = [self.r_n[0] + d[0], self.r_n[1] + d[1], self.r_n[2] + d[2]]
+        d = dx[SL.vel]
+        self.v_n = [self.v_n[0] + d[0], self.v_n[1] + d[1], self.v_n[2] + d[2]]
+        psi = dx[SL.att]
+        self.q_nb = quat_normalize(quat_mul(quat_from_rotvec(psi[0], psi[1], psi[2]), self.q_nb))
+        self.bg = self.bg + dx[SL.gyro_bias]
+        self.ba = self.ba + dx[SL.accel_bias]
+        self.sg = self.sg + dx[SL.gyro_scale]
+        self.sa = self.sa + dx[SL.accel_scale]
+        self.v_walk = self.v_walk + dx[SL.v_walk]
+        self.r_clone = self.r_clone + dx[SL.r_clone]
+        if self.mag_ready:
+            self.hard_iron = self.hard_iron + dx[SL.mag_hard_iron]
+            self.field_nd = self.field_nd + dx[SL.mag_field]
+
+
+def run_calibrator(t_s, gyro_rad_s, accel_m_s2, mag_uT=None, config: CalibratorConfig | None = None,
+                   chunk: int = 4096) -> list[CalibrationState]:
+    """Convenience: run over whole arrays and return every epoch's state (records included)."""
+    cal = Calibrator(config)
+    out: list[CalibrationState] = []
+    n = len(t_s)
+    for i in range(0, n, chunk):
+        sl = slice(i, min(n, i + chunk))
+        out.extend(cal.push(t_s[sl], gyro_rad_s[sl], accel_m_s2[sl], None if mag_uT is None else mag_uT[sl]))
+    out.extend(cal.finish())
+    return out

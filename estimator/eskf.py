@@ -1,0 +1,102 @@
+"""The error-state Kalman filter core: covariance, updates with diagnostics, clones and resets.
+
+Why not filterpy's ``KalmanFilter`` directly: the calibrator needs (1) Schmidt "consider" states (the
+scale factors are carried with their uncertainty but not corrected until the biases have settled),
+which needs the gain rows zeroed inside the Joseph update; (2) stochastic cloning and heading re-anchoring,
+which edit P directly; (3) measurement sets of varying size per epoch. filterpy's update always forms
+its own gain, imports ~1 s of scipy.stats, and silently broadcasts 1-D ``z`` (ecosystem.md). This core
+implements the same Joseph-form update (checked against filterpy in the tests) in ~60 lines.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .layout import N_STATES
+from .types import UpdateRecord
+
+__all__ = ["ErrorStateFilter", "CHI2_999"]
+
+# chi-square 99.9 % quantiles by degrees of freedom
+CHI2_999 = {1: 10.828, 2: 13.816, 3: 16.266, 4: 18.467, 5: 20.515, 6: 22.458}
+
+
+class ErrorStateFilter:
+    """Covariance of the error state and the measurement update. The error state itself is always
+    zero between updates (closed loop): each accepted update returns ``dx`` for injection."""
+
+    def __init__(self, P0: np.ndarray) -> None:
+        if P0.shape != (N_STATES, N_STATES):
+            raise ValueError(f"P0 must be {N_STATES}x{N_STATES}")
+        self.P = np.array(P0, dtype=float)
+        self.consider = np.zeros(N_STATES, dtype=bool)
+        self._I = np.eye(N_STATES)
+
+    def propagate(self, Phi: np.ndarray, Qd: np.ndarray) -> None:
+        P = Phi @ self.P @ Phi.T + Qd
+        self.P = 0.5 * (P + P.T)
+
+    def update(
+        self,
+        t_s: float,
+        name: str,
+        z: np.ndarray,
+        H: np.ndarray,
+        R: np.ndarray,
+        *,
+        gate: bool = True,
+        reason_if_ok: str = "ok",
+    ) -> tuple[np.ndarray | None, UpdateRecord]:
+        """Joseph-form update. ``z`` (m,), ``H`` (m, n), ``R`` (m, m) or (m,) diagonal.
+
+        Returns (dx or None when rejected, record)."""
+        z = np.asarray(z, dtype=float).reshape(-1)
+        m = z.shape[0]
+        Rm = np.diag(R) if np.ndim(R) == 1 else np.asarray(R, dtype=float)
+        PHt = self.P @ H.T
+        S = H @ PHt + Rm
+        try:
+            Sinv_z = np.linalg.solve(S, z)
+        except np.linalg.LinAlgError:
+            rec = UpdateRecord(t_s, name, tuple(z.tolist()), tuple(np.diag(S).tolist()), math.inf, m,
+                               tuple(np.diag(Rm).tolist()), False, "singular innovation covariance")
+            return None, rec
+        nis = float(z @ Sinv_z)
+        S_diag = tuple(np.diag(S).tolist())
+        R_diag = tuple(np.diag(Rm).tolist())
+        limit = CHI2_999.get(m, 3.0 * m + 10.0)
+        if gate and not (nis <= limit):
+            return None, UpdateRecord(t_s, name, tuple(z.tolist()), S_diag, nis, m, R_diag, False,
+                                      f"gate: NIS {nis:.1f} > {limit:.1f}")
+        K = np.linalg.solve(S, PHt.T).T  # P H^T S^-1 (S symmetric)
+        if self.consider.any():
+            K[self.consider, :] = 0.0
+        dx = K @ z
+        A = self._I - K @ H
+        P = A @ self.P @ A.T + K @ Rm @ K.T
+        self.P = 0.5 * (P + P.T)
+        return dx, UpdateRecord(t_s, name, tuple(z.tolist()), S_diag, nis, m, R_diag, True, reason_if_ok)
+
+    # --- structural edits -------------------------------------------------------------------
+    def clone(self, dst: slice, src: slice) -> None:
+        """Stochastic cloning: the error of ``dst`` becomes equal to the error of ``src``."""
+        P = self.P
+        P[dst, :] = P[src, :]
+        P[:, dst] = P[:, src]
+        P[dst, dst] = P[src, src]
+
+    def reset_block(self, sl: slice, cov: np.ndarray) -> None:
+        """Forget a block: zero its cross-covariances and give it covariance ``cov``."""
+        self.P[sl, :] = 0.0
+        self.P[:, sl] = 0.0
+        self.P[sl, sl] = cov
+
+    def transform(self, T: np.ndarray) -> None:
+        """P <- T P T^T (e.g. rotating the navigation frame)."""
+        P = T @ self.P @ T.T
+        self.P = 0.5 * (P + P.T)
+
+    def sigma(self, sl: slice) -> np.ndarray:
+        return np.sqrt(np.maximum(np.diag(self.P)[sl], 0.0))

@@ -1,0 +1,101 @@
+"""Magnetometer hard-iron initialisation from the attitude diversity of the walk.
+
+Phone and dev-board magnetometers carry hard-iron offsets of tens to hundreds of uT (the Tyrex Nexus 5:
+~420 uT). Before the filter may use the magnetometer, a linear least-squares fit gives the offset
+``h`` (b frame) from two invariants of an undisturbed field, using the down direction ``d_b`` that the
+filter knows well from gravity:
+
+- sphere: ``|m - h|^2 = B^2``                 ->  ``2 m.h + c = |m|^2`` with ``c = B^2 - |h|^2``
+- dip:    ``(m - h).d_b = B_down``             ->  ``d_b.h + B_down = m.d_b``
+
+Unknowns ``(h, c, B_down)`` enter linearly. With rotation about the vertical only (a phone held flat
+while turning), the component of ``h`` along the vertical stays poorly determined; that does not harm
+the heading and the filter keeps it uncertain. The fit is accepted only when the horizontal part of
+``h`` is determined to ~1 uT and the residuals look like an undisturbed field. Afterwards ``h`` is a
+filter state refined by every magnetometer update.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["HardIronFit", "HardIronCollector"]
+
+
+@dataclass(frozen=True)
+class HardIronFit:
+    hard_iron_uT: np.ndarray      # (3,) b frame
+    cov_uT2: np.ndarray           # (3, 3)
+    field_uT: float               # |B|
+    field_down_uT: float          # B_down
+    residual_rms_uT: float
+    n: int
+
+
+class HardIronCollector:
+    """Collects (raw field, down direction) pairs, decimated, and fits the hard iron."""
+
+    def __init__(self, *, max_pairs: int = 900, min_pairs: int = 60, min_span_s: float = 8.0,
+                 prior_sigma_uT: float = 300.0, max_horizontal_sigma_uT: float = 1.2,
+                 max_residual_uT: float = 4.0) -> None:
+        self.m = np.zeros((max_pairs, 3))
+        self.d = np.zeros((max_pairs, 3))
+        self.t = np.zeros(max_pairs)
+        self.k = 0
+        self.max_pairs = max_pairs
+        self.min_pairs = min_pairs
+        self.min_span_s = min_span_s
+        self.prior_sigma = prior_sigma_uT
+        self.max_h_sigma = max_horizontal_sigma_uT
+        self.max_residual = max_residual_uT
+
+    def add(self, t_s: float, m_b_uT: np.ndarray, down_b: np.ndarray) -> None:
+        i = self.k % self.max_pairs
+        self.m[i] = m_b_uT
+        self.d[i] = down_b
+        self.t[i] = t_s
+        self.k += 1
+
+    def fit(self) -> HardIronFit | None:
+        n = min(self.k, self.max_pairs)
+        if n < self.min_pairs:
+            return None
+        m, d, t = self.m[:n], self.d[:n], self.t[:n]
+        if t.max() - t.min() < self.min_span_s:
+            return None
+        scale = 2.0 * float(np.mean(np.linalg.norm(m - m.mean(axis=0), axis=1)) + 1e-6)
+        # rows: sphere (scaled to uT) then dip; unknowns [h(3), c, B_down]
+        A1 = np.hstack([2.0 * m, np.ones((n, 1)), np.zeros((n, 1))]) / scale
+        y1 = np.einsum("ij,ij->i", m, m) / scale
+        A2 = np.hstack([d, np.zeros((n, 1)), np.ones((n, 1))])
+        y2 = np.einsum("ij,ij->i", m, d)
+        A = np.vstack([A1, A2])
+        y = np.concatenate([y1, y2])
+        # weak prior on h around the mean raw field (keeps the unobservable direction bounded)
+        reg = np.zeros((3, 5))
+        reg[:, :3] = np.eye(3) / self.prior_sigma
+        A = np.vstack([A, reg])
+        y = np.concatenate([y, m.mean(axis=0) / self.prior_sigma])
+        N = A.T @ A
+        try:
+            x = np.linalg.solve(N, A.T @ y)
+        except np.linalg.LinAlgError:
+            return None
+        h = x[:3]
+        res = m - h
+        B = np.linalg.norm(res, axis=1)
+        B_mean = float(B.mean())
+        dip_res = np.einsum("ij,ij->i", res, d) - x[4]
+        resid = np.concatenate([B - B_mean, dip_res])
+        rms = float(np.sqrt(np.mean(resid**2)))
+        sigma2 = max(rms, 0.3) ** 2
+        cov = sigma2 * np.linalg.inv(N)[:3, :3]
+        d_mean = d.mean(axis=0)
+        d_mean /= np.linalg.norm(d_mean) + 1e-12
+        Pp = np.eye(3) - np.outer(d_mean, d_mean)
+        h_sigma = float(np.sqrt(np.max(np.linalg.eigvalsh(Pp @ cov @ Pp))))
+        if rms > self.max_residual or h_sigma > self.max_h_sigma or not (5.0 < B_mean < 200.0):
+            return None
+        return HardIronFit(h, cov, B_mean, float(x[4]), rms, n)

@@ -1,0 +1,132 @@
+"""Automatic motion detection from windowed gyro/accelerometer statistics and step periodicity.
+
+States: ``static`` (lying still), ``quasi_static`` (hand-held still: tremor only), ``walking``
+(periodic steps), ``high_dynamics`` (anything else: handling, fast turns, transitions). The detector
+also measures the stride period (one full gait cycle, two steps) by autocorrelation, which times the
+stride-displacement constraint, and the motion statistics from which the calibrator adapts R.
+Pure and deterministic: it sees only the samples it is given.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["MotionDetector", "MotionStats"]
+
+
+@dataclass(frozen=True, slots=True)
+class MotionStats:
+    state: str
+    gyro_std_rad_s: float      # norm of per-axis std over the short window
+    accel_std_m_s2: float      # std of |f| over the short window
+    accel_dev_m_s2: float      # | mean |f| - g | over the short window
+    stride_period_s: float     # 0 when not periodic
+    periodicity: float         # autocorrelation peak (0..1) at the stride lag
+
+
+class MotionDetector:
+    """Feed epochs of samples with ``push``; ask ``evaluate`` for the current state.
+
+    Parameters are in SI units; thresholds are for the short window (0.5 s) statistics.
+    """
+
+    def __init__(
+        self,
+        rate_hz: float,
+        gravity_m_s2: float,
+        *,
+        window_s: float = 2.56,
+        short_s: float = 0.5,
+        static_gyro_rad_s: float = 0.012,
+        static_accel_m_s2: float = 0.06,
+        quasi_gyro_rad_s: float = 0.10,
+        quasi_accel_m_s2: float = 0.6,
+        walk_periodicity: float = 0.35,
+        walk_accel_m_s2: float = 0.5,
+        min_static_s: float = 1.0,
+    ) -> None:
+        self.rate_hz = rate_hz
+        self.g = gravity_m_s2
+        self.n = max(32, int(round(window_s * rate_hz)))
+        self.n_short = max(8, int(round(short_s * rate_hz)))
+        self.buf = np.zeros((self.n, 4))  # |f|, gx, gy, gz
+        self.count = 0
+        self.th = (static_gyro_rad_s, static_accel_m_s2, quasi_gyro_rad_s, quasi_accel_m_s2)
+        self.walk_periodicity = walk_periodicity
+        self.walk_accel = walk_accel_m_s2
+        self.min_static_n = int(min_static_s * rate_hz)
+        self._still_n = 0
+        self._state = "high_dynamics"
+        self._stride = 0.0
+        self._period_q = 0.0
+        self._period_age = 0
+        self._new = 0
+
+    def push(self, accel_m_s2: np.ndarray, gyro_rad_s: np.ndarray) -> None:
+        k = accel_m_s2.shape[0]
+        if k == 0:
+            return
+        rows = np.empty((k, 4))
+        rows[:, 0] = np.sqrt(np.einsum("ij,ij->i", accel_m_s2, accel_m_s2))
+        rows[:, 1:] = gyro_rad_s
+        if k >= self.n:
+            self.buf[:] = rows[-self.n:]
+        else:
+            self.buf[:-k] = self.buf[k:]
+            self.buf[-k:] = rows
+        self.count += k
+        self._period_age += k
+        self._new += k
+
+    def _periodicity(self) -> tuple[float, float]:
+        """Stride period (s) and autocorrelation peak from the long window."""
+        x = self.buf - self.buf.mean(axis=0)
+        # normalise each channel so gyro and accel contribute alike
+        x = x / (x.std(axis=0) + 1e-9)
+        n = self.n
+        spec = np.fft.rfft(x, n=2 * n, axis=0)
+        ac = np.fft.irfft((spec * spec.conj()).real, axis=0)[:n].sum(axis=1)
+        ac = ac / (ac[0] + 1e-12) * n / (n - np.arange(n))  # unbiased
+        lo, hi = int(0.7 * self.rate_hz), min(n - 2, int(1.7 * self.rate_hz))
+        if hi <= lo + 2:
+            return 0.0, 0.0
+        seg = ac[lo:hi]
+        k = int(np.argmax(seg)) + lo
+        peak = float(ac[k])
+        # parabolic refinement of the lag
+        if 0 < k < n - 1:
+            a, b, c = ac[k - 1], ac[k], ac[k + 1]
+            den = a - 2 * b + c
+            frac = 0.5 * (a - c) / den if den != 0 else 0.0
+        else:
+            frac = 0.0
+        return (k + frac) / self.rate_hz, peak
+
+    def evaluate(self) -> MotionStats:
+        ns = min(self.n_short, max(2, self.count))
+        short = self.buf[-ns:]
+        gyro_std = float(np.sqrt((short[:, 1:].var(axis=0)).sum()))
+        acc_std = float(short[:, 0].std())
+        acc_dev = float(abs(short[:, 0].mean() - self.g))
+        if self.count >= self.n and self._period_age >= self.rate_hz * 0.25:
+            self._stride, self._period_q = self._periodicity()
+            self._period_age = 0
+        elif self.count < self.n:
+            self._stride, self._period_q = 0.0, 0.0
+        s_g, s_a, q_g, q_a = self.th
+        still = gyro_std < s_g and acc_std < s_a
+        self._still_n = self._still_n + self._new if still else 0
+        self._new = 0
+        if still and self._still_n >= self.min_static_n:
+            state = "static"
+        elif gyro_std < q_g and acc_std < q_a:
+            state = "quasi_static"
+        elif self._period_q >= self.walk_periodicity and acc_std >= self.walk_accel:
+            state = "walking"
+        else:
+            state = "high_dynamics"
+        self._state = state
+        stride = self._stride if self._period_q >= self.walk_periodicity else 0.0
+        return MotionStats(state, gyro_std, acc_std, acc_dev, stride, self._period_q)
