@@ -1,0 +1,192 @@
+"""Sony DualShock 4 and DualSense over USB: report layouts, factory calibration, pure decoders.
+
+Sources (devices.md 13.2/13.3): Linux drivers/hid/hid-playstation.c, SDL SDL_hidapi_ps4.c / _ps5.c.
+
+Body frame ``b`` of both pads (the raw sensor axes; SDL applies no remap for them): x to the pad's
+right, y out of the top face (the buttons side: a pad lying flat on a table reads accel
+``(0, +9.81, 0)``), z towards the holder (from the light bar to the grips). Right-handed; rates are
+positive counter-clockwise about each axis. No magnetometer.
+
+Gyro output is *raw*: the factory calibration sets the scale (deg/s per LSB from the speed and
+plus/minus points, as the kernel does) but the factory bias is not subtracted unless asked, because
+the gyro bias is what gyrocal estimates; the factory bias is kept in ``DeviceInfo.extra``.
+"""
+
+from __future__ import annotations
+
+import math
+import struct
+from dataclasses import dataclass
+
+from ..sample import ImuSample
+from ..source import LinkStats
+from .timestamps import CounterUnwrapper
+
+__all__ = [
+    "PsModel", "DS4", "DUALSENSE", "PsCalibration", "parse_ps_calibration", "default_ps_calibration",
+    "PsReportDecoder",
+]
+
+G0_M_S2 = 9.80665
+DEG_TO_RAD = math.pi / 180.0
+
+# Nominal scales without calibration (SDL defaults; kernel DS4_ACC_RES_PER_G 8192).
+GYRO_LSB_PER_DPS = 16.0
+ACCEL_LSB_PER_G = 8192.0
+
+
+@dataclass(frozen=True, slots=True)
+class PsModel:
+    name: str
+    input_report_id: int
+    input_report_len: int
+    imu_offset: int
+    """Buffer offset of the first IMU field of the fixed layout (ID at [0])."""
+    imu_struct: struct.Struct
+    timestamp_first: bool
+    """Field order of ``imu_struct``: timestamp, gyro xyz, accel xyz (DS4) or gyro, accel, ts."""
+    timestamp_modulus: int
+    timestamp_tick_s: float
+    report_period_s: float
+    calibration_report_id: int
+    calibration_report_len: int
+
+
+DS4 = PsModel(
+    name="ds4", input_report_id=0x01, input_report_len=64,
+    # USB: sensor_timestamp [10..11] u16 LE, temperature [12], gyro [13..18], accel [19..24].
+    imu_offset=10, imu_struct=struct.Struct("<Hx6h"), timestamp_first=True,
+    timestamp_modulus=1 << 16, timestamp_tick_s=16.0 / 3.0 * 1e-6,  # 5.33 us units (SDL)
+    report_period_s=0.004,  # USB: fixed 4 ms (devices.md 13.2)
+    calibration_report_id=0x02, calibration_report_len=37,
+)
+
+DUALSENSE = PsModel(
+    name="dualsense", input_report_id=0x01, input_report_len=64,
+    # USB: gyro [16..21], accel [22..27], sensor_timestamp [28..31] u32 LE.
+    imu_offset=16, imu_struct=struct.Struct("<6hI"), timestamp_first=False,
+    timestamp_modulus=1 << 32, timestamp_tick_s=1.0 / 3.0 * 1e-6,  # 0.33 us units (kernel /3)
+    report_period_s=0.004,  # assumed 250 Hz (devices.md 13.3: not verified); only seeds gap detection
+    calibration_report_id=0x05, calibration_report_len=41,
+)
+
+
+@dataclass(frozen=True, slots=True)
+class PsCalibration:
+    """Per-axis conversion (x, y, z in the pad's frame)."""
+
+    gyro_dps_per_lsb: tuple[float, float, float]
+    gyro_bias_lsb: tuple[int, int, int]
+    """Factory gyro bias (pitch, yaw, roll = x, y, z), used only in the scale's denominator."""
+    accel_g_per_lsb: tuple[float, float, float]
+    accel_bias_lsb: tuple[float, float, float]
+    source: str
+    """``factory`` or ``default (reason)``."""
+
+
+def default_ps_calibration(reason: str) -> PsCalibration:
+    return PsCalibration((1.0 / GYRO_LSB_PER_DPS,) * 3, (0, 0, 0), (1.0 / ACCEL_LSB_PER_G,) * 3,
+                         (0.0, 0.0, 0.0), f"default ({reason})")
+
+
+_CAL = struct.Struct("<17h")
+
+
+def parse_ps_calibration(buf: bytes, *, order: str = "usb") -> PsCalibration:
+    """Factory calibration from the feature report (DS4 USB 0x02, DualSense 0x05; ID at [0]).
+
+    ``order="usb"``: plus/minus interleaved per axis (DS4 over USB, DualSense); ``"bt"``: all plus
+    then all minus (DS4 over Bluetooth/dongle). Math as hid-playstation.c / SDL; a calibration with a
+    zero denominator, ``|bias| > 1024`` or a scale more than 50 % off nominal is rejected (SDL's
+    checks) and the nominal scales are used instead (``source`` says why).
+    """
+    if len(buf) < 35:
+        return default_ps_calibration(f"calibration report is {len(buf)} bytes, expected >= 35")
+    v = _CAL.unpack_from(buf, 1)
+    bias = v[0:3]
+    if order == "usb":
+        plus, minus = (v[3], v[5], v[7]), (v[4], v[6], v[8])
+    elif order == "bt":
+        plus, minus = v[3:6], v[6:9]
+    else:
+        raise ValueError(f"order must be 'usb' or 'bt', not {order!r}")
+    speed_2x = v[9] + v[10]
+    acc_plus, acc_minus = (v[11], v[13], v[15]), (v[12], v[14], v[16])
+
+    gyro = []
+    for k in range(3):
+        denom = abs(plus[k] - bias[k]) + abs(minus[k] - bias[k])
+        if denom == 0 or abs(bias[k]) > 1024:
+            return default_ps_calibration(f"gyro axis {k}: bias {bias[k]}, denominator {denom}")
+        scale = speed_2x / denom
+        if abs(scale * GYRO_LSB_PER_DPS - 1.0) > 0.5:
+            return default_ps_calibration(f"gyro axis {k}: scale {scale:.5f} deg/s/LSB")
+        gyro.append(scale)
+    acc_scale, acc_bias = [], []
+    for k in range(3):
+        rng = acc_plus[k] - acc_minus[k]
+        if rng == 0:
+            return default_ps_calibration(f"accel axis {k}: zero range")
+        scale = 2.0 / rng
+        if abs(scale * ACCEL_LSB_PER_G - 1.0) > 0.5:
+            return default_ps_calibration(f"accel axis {k}: scale {scale:.3e} g/LSB")
+        acc_scale.append(scale)
+        acc_bias.append(acc_plus[k] - rng / 2.0)
+    return PsCalibration(tuple(gyro), tuple(bias), tuple(acc_scale), tuple(acc_bias), "factory")
+
+
+class PsReportDecoder:
+    """Pure decoder of one USB input report into one :class:`ImuSample`.
+
+    Counts in ``stats``: wrong ID or short report -> ``framing_errors``; a repeated sensor
+    timestamp (duplicated report) -> ``framing_errors`` and dropped; a timestamp gap of k report
+    periods -> ``dropped_samples += k - 1`` and ``dropped_before`` on the next sample.
+    """
+
+    def __init__(self, model: PsModel, calibration: PsCalibration, stats: LinkStats, *,
+                 subtract_factory_bias: bool = False) -> None:
+        self.model = model
+        self.calibration = calibration
+        self.stats = stats
+        self._unwrap = CounterUnwrapper(model.timestamp_modulus, model.timestamp_tick_s)
+        self._period_ticks = model.report_period_s / model.timestamp_tick_s
+        c = calibration
+        self._kg = tuple(s * DEG_TO_RAD for s in c.gyro_dps_per_lsb)
+        self._bg = c.gyro_bias_lsb if subtract_factory_bias else (0, 0, 0)
+        self._ka = tuple(s * G0_M_S2 for s in c.accel_g_per_lsb)
+        self._ba = c.accel_bias_lsb
+        self._seq = 0
+
+    def decode(self, buf: bytes, host_s: float) -> ImuSample | None:
+        m = self.model
+        if len(buf) < m.input_report_len or buf[0] != m.input_report_id:
+            self.stats.framing_errors += 1
+            return None
+        v = m.imu_struct.unpack_from(buf, m.imu_offset)
+        if m.timestamp_first:
+            ts, gx, gy, gz, ax, ay, az = v
+        else:
+            gx, gy, gz, ax, ay, az, ts = v
+        first = self._unwrap._ticks is None
+        t_s, delta = self._unwrap.update(ts, host_s)
+        dropped = 0
+        if not first:
+            if delta == 0:
+                self.stats.framing_errors += 1
+                return None
+            periods = delta / self._period_ticks
+            if 0.5 < periods < 1.5:  # learn the real report period (kernel does the same)
+                self._period_ticks += 0.01 * (delta - self._period_ticks)
+            dropped = max(0, round(periods) - 1)
+            self.stats.dropped_samples += dropped
+        self.stats.frames_ok += 1
+        self.stats.samples += 1
+        self._seq += 1
+        kg, bg, ka, ba = self._kg, self._bg, self._ka, self._ba
+        return ImuSample(
+            t_s=t_s,
+            gyro_rad_s=((gx - bg[0]) * kg[0], (gy - bg[1]) * kg[1], (gz - bg[2]) * kg[2]),
+            accel_m_s2=((ax - ba[0]) * ka[0], (ay - ba[1]) * ka[1], (az - ba[2]) * ka[2]),
+            mag_uT=None, temp_C=None, t_host_ns=int(host_s * 1e9), seq=self._seq,
+            dropped_before=dropped,
+        )
