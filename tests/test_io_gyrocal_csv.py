@@ -126,7 +126,7 @@ def test_repeated_and_backwards_timestamps(tmp_path):
 def test_missing_columns_and_no_header(tmp_path):
     _expect(_write(tmp_path, "# a: b\nt,gx,gy,ax,ay,az\n0,0,0,0,0,9.8\n"), 2, "missing required column", "gz")
     _expect(_write(tmp_path, "# only: metadata\n\n"), None, "no header row")
-    _expect(_write(tmp_path, "t,gx,gy,gz,ax,ay,az,mx,my\n"), 1, "magnetometer columns incomplete")
+    _expect(_write(tmp_path, "t,gx,gy,gz,ax,ay,az,mx,my\n0,0,0,0,0,0,9.8,1,2\n"), 1, "magnetometer columns incomplete")
 
 
 def test_too_few_rows(tmp_path):

@@ -1,0 +1,134 @@
+"""Fast, strict parsing of a delimited text table with one header row (numpy's C parser).
+
+Shared by the gyrocal CSV reader and the CSV importers. ``#`` lines before the header become
+metadata (``# key: value``); blank and ``#`` lines after it are skipped but line numbers stay those of
+the file, so every error names the 1-based line. Only when the fast parse fails does a line-by-line
+pass run, to find the offending row.
+"""
+
+from __future__ import annotations
+
+import io
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from drivers.errors import InputFormatError
+
+__all__ = ["CsvTable", "read_table", "read_text"]
+
+_EMPTY = {",": re.compile(r"(^|,)[ \t]*(?=,|$)", re.M), ";": re.compile(r"(^|;)[ \t]*(?=;|$)", re.M),
+          "\t": re.compile(r"(^|\t)[ ]*(?=\t|$)", re.M)}
+
+
+def read_text(path: Path) -> str:
+    try:
+        text = path.read_text(encoding="utf-8-sig")
+    except UnicodeDecodeError as err:
+        raise InputFormatError(path, f"not a text file (byte {err.start}: {err.reason})") from None
+    except OSError as err:
+        raise InputFormatError(path, f"cannot read: {err.strerror or err}") from None
+    return text.replace("\r\n", "\n").replace("\r", "\n")
+
+
+@dataclass
+class CsvTable:
+    path: Path
+    header: list[str]  # stripped cell texts, original case
+    header_line: int  # 1-based
+    rows: list[str]
+    lines: np.ndarray  # 1-based file line of each row
+    delimiter: str
+    meta: dict[str, Any] = field(default_factory=dict)
+
+    def index(self) -> dict[str, int]:
+        """Lower-cased header name -> first column index."""
+        out: dict[str, int] = {}
+        for j, name in enumerate(self.header):
+            out.setdefault(name.lower(), j)
+        return out
+
+    def columns(self, use: list[int]) -> np.ndarray:
+        """Float array (N, len(use)) of those columns; empty cells are NaN; other columns unparsed."""
+        d = self.delimiter
+        data = None
+        for fill in (self._fill_fast, self._fill_regex):
+            try:
+                data = np.loadtxt(io.StringIO(fill()), delimiter=d, usecols=use, dtype=float, ndmin=2)
+                break
+            except ValueError:
+                continue
+        if data is None or data.shape[0] != len(self.rows) or {
+            len(r.split(d)) for r in (self.rows[0], self.rows[-1])
+        } != {len(self.header)}:
+            self._find_bad_cell(use)
+        return data
+
+    def _fill_fast(self) -> str:
+        d = self.delimiter
+        text = "\n" + "\n".join(self.rows) + "\n"
+        text = text.replace(d + d, d + "nan" + d).replace(d + d, d + "nan" + d)
+        return text.replace("\n" + d, "\nnan" + d).replace(d + "\n", d + "nan\n")
+
+    def _fill_regex(self) -> str:
+        return _EMPTY[self.delimiter].sub(r"\1nan", "\n".join(self.rows))
+
+    def _find_bad_cell(self, use: list[int]) -> None:
+        d = self.delimiter
+        for row, line_no in zip(self.rows, self.lines):
+            cells = row.split(d)
+            if len(cells) != len(self.header):
+                raise InputFormatError(
+                    self.path, f"row has {len(cells)} fields, the header has {len(self.header)}", line=int(line_no)
+                )
+            for j in use:
+                cell = cells[j].strip()
+                if cell == "":
+                    continue
+                try:
+                    float(cell)
+                except ValueError:
+                    raise InputFormatError(
+                        self.path, f"non-numeric value {cell[:40]!r} in column {self.header[j]}", line=int(line_no)
+                    ) from None
+        raise InputFormatError(self.path, "cannot parse the data rows")
+
+
+def _parse_meta(line: str, meta: dict[str, Any]) -> None:
+    key, sep, value = line.lstrip("#").strip().partition(":")
+    if sep and key.strip():
+        meta[key.strip()] = value.strip()
+
+
+def read_table(path: Path, delimiter: str | None = ",", text: str | None = None) -> CsvTable:
+    """Header row and data rows of a delimited file. ``delimiter=None`` picks , ; or tab from the header."""
+    text = read_text(path) if text is None else text
+    all_lines = text.split("\n")
+    meta: dict[str, Any] = {}
+    h = None
+    for i, line in enumerate(all_lines):
+        s = line.strip()
+        if not s:
+            continue
+        if s.startswith("#"):
+            _parse_meta(s, meta)
+            continue
+        h = i
+        break
+    if h is None:
+        raise InputFormatError(path, "no header row")
+    head = all_lines[h]
+    if delimiter is None:
+        counts = {d: head.count(d) for d in (",", ";", "\t")}
+        delimiter = max(counts, key=counts.get)
+    header = [c.strip().strip('"') for c in head.split(delimiter)]
+    body = all_lines[h + 1 :]
+    keep = [i for i, ln in enumerate(body) if ln.strip() and not ln.lstrip().startswith("#")]
+    lines = np.asarray(keep, dtype=np.int64) + h + 2
+    rows = body if len(keep) == len(body) else [body[i] for i in keep]
+    if not rows:
+        raise InputFormatError(path, "no data rows after the header", line=h + 1)
+    return CsvTable(path, header, h + 1, rows, lines, delimiter, meta)
