@@ -181,7 +181,7 @@ class Hello:
     @classmethod
     def unpack(cls, payload: bytes) -> Hello:
         v = cls.LAYOUT.unpack(payload)
-        for code in v[18] + v[19]:
+        for code in v[17] + v[18]:
             if code & 0x7C or code & 0x03 == 3:
                 raise FrameError("framing", f"HELLO: bad axis-map byte 0x{code:02X}")
         return cls((v[0], v[1], v[2]), v[3], _uncstr(v[4]), _uncstr(v[5]), *v[6:17],
