@@ -73,6 +73,10 @@ class CalibratorConfig:
     field_rw_uT_sqrt_s: float = 0.02
     # constraint noise floors
     stride_sigma_m: float = 0.06
+    stride_periodicity_gain_m: float = 0.4
+    pseudo_velocity_gain: float = 1.2
+    accel_sigma_gain: float = 0.8
+    accel_when_walking: bool = True
     mag_sigma_uT: float = 1.5
     # evaluation before publishing
     publish_sigma_dps: float = 0.05
@@ -283,7 +287,7 @@ class Calibrator:
         if window_kind == "stride" and cfg.use_stride and ms.stride_period_s > 0:
             if elapsed >= ms.stride_period_s - 0.5 * self._nominal_dt:
                 z, H = self._displacement_obs(elapsed)
-                sig = cfg.stride_sigma_m + 0.4 * (1.0 - ms.periodicity) + 0.02 * elapsed
+                sig = cfg.stride_sigma_m + cfg.stride_periodicity_gain_m * (1.0 - ms.periodicity) + 0.02 * elapsed
                 apply("stride", z, H, np.full(3, sig**2))
                 self._start_window("stride", t_end)
         elif window_kind == "free" and elapsed >= 1.0:
@@ -308,7 +312,7 @@ class Calibrator:
             else:
                 H[:, SL.v_walk] = -I3
                 z = -(np.array(self.v_n) - self.v_walk)
-                sig = 0.1 + 1.2 * self._v_std
+                sig = 0.1 + cfg.pseudo_velocity_gain * self._v_std
             apply("pseudo_velocity", z, H, np.full(3, sig**2))
             # v_walk: zero when still; vertical zero when walking (flat floor)
             if state in ("static", "quasi_static"):
@@ -333,9 +337,9 @@ class Calibrator:
             apply("zero_rate", w_meas - w_pred, H, R)
 
         # ---- level 2: accelerometer ------------------------------------------------------
-        if every2:
+        if every2 and (cfg.accel_when_walking or state != "walking"):
             f_b = blk[-1, 4:7]
-            sig_a = 0.05 + 0.3 * ms.accel_dev_m_s2 + 0.8 * ms.accel_std_m_s2
+            sig_a = 0.05 + 0.3 * ms.accel_dev_m_s2 + cfg.accel_sigma_gain * ms.accel_std_m_s2
             if cfg.accel_coupling == "tight":
                 g_n = np.array([0.0, 0.0, self.g])
                 f_pred = -C_nb.T @ g_n * (1.0 + self.sa) + self.ba

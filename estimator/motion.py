@@ -88,13 +88,14 @@ class MotionDetector:
         n = self.n
         spec = np.fft.rfft(x, n=2 * n, axis=0)
         ac = np.fft.irfft((spec * spec.conj()).real, axis=0)[:n].sum(axis=1)
-        ac = ac / (ac[0] + 1e-12) * n / (n - np.arange(n))  # unbiased
-        lo, hi = int(0.7 * self.rate_hz), min(n - 2, int(1.7 * self.rate_hz))
+        ac = ac / (ac[0] + 1e-12)  # biased estimate: favours the shortest lag of equal peaks
+        # the stride (two steps) is the device's period; natural strides last 0.8-1.45 s
+        lo, hi = int(0.75 * self.rate_hz), min(n - 2, int(1.45 * self.rate_hz))
         if hi <= lo + 2:
             return 0.0, 0.0
         seg = ac[lo:hi]
         k = int(np.argmax(seg)) + lo
-        peak = float(ac[k])
+        peak = float(ac[k]) * n / (n - k)
         # parabolic refinement of the lag
         if 0 < k < n - 1:
             a, b, c = ac[k - 1], ac[k], ac[k + 1]
