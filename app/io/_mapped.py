@@ -102,3 +102,31 @@ def read_mapped(
         "mag": ",".join(hdr[spec[c][0]] for c in mag_keys) if mag_keys else "mag",
     }
     return build(path, t_s, gyro, accel, mag, temp, meta, lines, names=names)
+
+
+def load_stream(
+    tab: CsvTable, time_col: str, value_cols: tuple[str, ...], time_scale: float, value_scale: float,
+    time_offset: float = 0.0,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """One sensor's (t_s (M,), values (M, k), file lines (M,)) from named columns of ``tab``.
+
+    Exact duplicate rows are dropped; NaN/empty cells and non-increasing timestamps raise with the
+    file and line.
+    """
+    from ._checks import check_finite, check_time
+
+    ix = tab.index()
+    missing = [c for c in (time_col, *value_cols) if c.lower() not in ix]
+    if missing:
+        raise InputFormatError(
+            tab.path, f"missing column(s) {', '.join(missing)} (header: {', '.join(tab.header)[:100]})",
+            line=tab.header_line,
+        )
+    data = tab.columns([ix[c.lower()] for c in (time_col, *value_cols)])
+    data, lines, _ = drop_exact_duplicates(data, tab.lines)
+    t = (data[:, 0] - time_offset) * time_scale
+    vals = data[:, 1:] * value_scale
+    check_finite(tab.path, time_col, data[:, 0], lines)
+    check_finite(tab.path, ",".join(value_cols), vals, lines)
+    check_time(tab.path, t, lines, time_col)
+    return t, vals, lines

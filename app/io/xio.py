@@ -19,9 +19,10 @@ from .recording import Recording
 
 __all__ = ["read_xio_csv", "FORMAT_ENTRIES"]
 
-_COL = re.compile(r"^(gyroscope|accelerometer|magnetometer) ([xyz]) \((.+)\)$", re.I)
-_TIME = re.compile(r"^time \((.+)\)$", re.I)
-_TEMP = re.compile(r"^temperature \((.+)\)$", re.I)
+# x-io's own spelling (capitalised, upper-case axis letters); phyphox's "Gyroscope x (rad/s)" is not x-io.
+_COL = re.compile(r"^(Gyroscope|Accelerometer|Magnetometer) ([XYZ]) \((.+)\)$")
+_TIME = re.compile(r"^Time \((.+)\)$")
+_TEMP = re.compile(r"^Temperature \((.+)\)$")
 _KIND = {"gyroscope": ("gyro", "g"), "accelerometer": ("accel", "a"), "magnetometer": ("mag", "m")}
 
 
