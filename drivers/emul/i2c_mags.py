@@ -150,3 +150,106 @@ class Ak09916Emulator(RegisterDevice):
         if r[0x31] & 0x1F == 0x01:
             r[0x31] = 0x00
             self._period = None
+
+
+class Qmc5883lEmulator(RegisterDevice):
+    """QMC5883L: standby after reset, CONTROL_1 mode/ODR/range/OSR, STATUS DRDY/OVL/DOR (cleared by
+    reading the data), temperature (100 LSB/C, offset arbitrary), pointer roll-over (ROL_PNT), chip ID
+    0xFF at 0x0D, soft reset."""
+
+    name = "qmc5883l"
+    ODR_HZ = (10.0, 50.0, 100.0, 200.0)
+    LSB_PER_GAUSS = (12000.0, 3000.0)
+    RANGE_UT = (200.0, 800.0)
+
+    def reset(self) -> None:
+        super().reset()
+        self.regs[0x0D] = 0xFF
+
+    def sample_period_s(self) -> float | None:
+        c1 = self.regs[0x09]
+        if c1 & 0x03 != 0x01:
+            return None
+        return 1.0 / self.ODR_HZ[(c1 >> 2) & 0x03]
+
+    def next_reg(self, reg: int, start: int) -> int:
+        if reg == 0x06 and self.regs[0x0A] & 0x40:  # ROL_PNT: 0x00..0x06 ring
+            return 0x00
+        return (reg + 1) & 0xFF
+
+    def read_reg(self, reg: int) -> int:
+        v = self.regs[reg]
+        if reg <= 0x05:
+            self.regs[0x06] &= ~0x05  # DRDY and DOR reset by reading data
+        return v
+
+    def write_reg(self, reg: int, value: int) -> None:
+        if reg == 0x0A and value & 0x80:
+            self.reset()
+            return
+        if reg in (0x09, 0x0A, 0x0B):
+            self.regs[reg] = value
+
+    def produce(self, t_s: float, value: FeedValue) -> None:
+        r = self.regs
+        rng = (r[0x09] >> 4) & 0x01
+        h = C_SB_ALIGNED @ _mag_or_zero(value)
+        over = bool(np.any(np.abs(h) > self.RANGE_UT[rng]))
+        r[0x00:0x06] = s16_le(to_counts(h, self.LSB_PER_GAUSS[rng] / 100.0))
+        r[0x07:0x09] = s16_le([int(to_counts(value.temp_C * 100.0, 1.0))])
+        dor = 0x04 if r[0x06] & 0x01 else 0x00
+        r[0x06] = 0x01 | (0x02 if over else 0) | dor
+
+
+class Hmc5883lEmulator(RegisterDevice):
+    """HMC5883L: CRA/CRB/MODE with reset values 0x10/0x20/0x01 (single measurement), data X, Z, Y
+    s16 BE saturating to -4096 on overflow, STATUS RDY (cleared when the data are read), ID "H43",
+    pointer wrap 0x08 -> 0x03 for repeated data reads (datasheet)."""
+
+    name = "hmc5883l"
+    DO_HZ = (0.75, 1.5, 3.0, 7.5, 15.0, 30.0, 75.0, 75.0)
+    GAIN = (1370.0, 1090.0, 820.0, 660.0, 440.0, 390.0, 330.0, 230.0)
+
+    def reset(self) -> None:
+        super().reset()
+        r = self.regs
+        r[0x00], r[0x01], r[0x02] = 0x10, 0x20, 0x01
+        r[0x0A:0x0D] = b"H43"
+
+    def sample_period_s(self) -> float | None:
+        md = self.regs[0x02] & 0x03
+        if md == 0x00:
+            return 1.0 / self.DO_HZ[(self.regs[0x00] >> 2) & 0x07]
+        if md == 0x01:
+            return 0.006  # single measurement ready after ~6 ms
+        return None
+
+    def next_reg(self, reg: int, start: int) -> int:
+        if reg == 0x08:
+            return 0x03
+        if reg == 0x0C:
+            return 0x00
+        return reg + 1
+
+    def read_reg(self, reg: int) -> int:
+        v = self.regs[reg]
+        if 0x03 <= reg <= 0x08:
+            self.regs[0x09] &= ~0x01
+        return v
+
+    def write_reg(self, reg: int, value: int) -> None:
+        if reg in (0x00, 0x01, 0x02):
+            self.regs[reg] = value
+
+    def produce(self, t_s: float, value: FeedValue) -> None:
+        r = self.regs
+        gain = self.GAIN[(r[0x01] >> 5) & 0x07]
+        h = C_SB_ALIGNED @ _mag_or_zero(value)
+        c = np.rint(h * gain / 100.0).astype(np.int64)
+        c = np.where((c < -2048) | (c > 2047), -4096, c)
+        x, y, z = c.tolist()
+        r[0x03:0x09] = s16_be([x, z, y])
+        r[0x09] |= 0x01
+        if r[0x02] & 0x03 == 0x01:  # single: back to idle
+            r[0x02] = (r[0x02] & ~0x03) | 0x03
+            self._period = None

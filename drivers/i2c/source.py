@@ -224,8 +224,11 @@ class I2CSource:
         if n == 0:
             return []
         t_read = self.clock.now_s()
+        if batch.skipped:  # the chip itself dropped frames while full (BMI160 skip frame)
+            self.stats.fifo_overflows += 1
+            self._ts.restart()
         ts, gap = self._ts.stamp(t_read, n)
-        dropped = max(self._pending_drop, gap) + batch.skipped
+        dropped = batch.skipped if batch.skipped else max(self._pending_drop, gap)
         self._pending_drop = 0
         if dropped:
             self.stats.dropped_samples += dropped

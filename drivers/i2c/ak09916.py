@@ -1,0 +1,52 @@
+"""AKM AK09916 magnetometer inside the ICM-20948, reached at 0x0C in bypass mode.
+
+devices.md section 2 (Linux ak8975.c, Zephyr icm20948_ak09916.c, SparkFun): WIA1/WIA2 0x48/0x09;
+ST1 0x10 (DRDY b0), HXL..HZH 0x11..0x16 s16 LE, ST2 0x18 (HOFL b3; reading it releases the data), so
+every read is one 9-byte burst ST1..ST2. CNTL2 0x31 continuous modes 10/20/50/100 Hz, CNTL3 0x32 SRST.
+0.15 uT/LSB, no ASA. Axes: diag(+1, -1, -1) relative to the ICM-20948 accel/gyro (Zephyr).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .base import ChipSettings, MagConfig, MagReading, check_whoami, pick_odr
+from .transport import I2CTransport
+
+__all__ = ["Ak09916", "decode_ak09916", "AK09916_MAT_BS"]
+
+REG = {"WIA1": 0x00, "WIA2": 0x01, "ST1": 0x10, "HXL": 0x11, "ST2": 0x18, "CNTL2": 0x31, "CNTL3": 0x32}
+MODES = {0x02: 10.0, 0x04: 20.0, 0x06: 50.0, 0x08: 100.0}
+LSB_UT = 0.15
+AK09916_MAT_BS = np.diag([1.0, -1.0, -1.0])
+
+
+def decode_ak09916(block: bytes, mat_bs: np.ndarray = AK09916_MAT_BS) -> MagReading | None:
+    """Pure: the 9 bytes ST1..ST2 -> body-frame reading (None without DRDY; HOFL -> overflow)."""
+    if not block[0] & 0x01:
+        return None
+    if block[8] & 0x08:
+        return MagReading(None, overflow=True)
+    raw = np.frombuffer(block, dtype="<i2", count=3, offset=1)
+    v = mat_bs @ (raw * LSB_UT)
+    return MagReading((float(v[0]), float(v[1]), float(v[2])))
+
+
+class Ak09916:
+    name = "ak09916"
+    default_addr = 0x0C
+    mat_bs = AK09916_MAT_BS
+
+    def configure(self, tr: I2CTransport, cfg: MagConfig) -> ChipSettings:
+        check_whoami(tr, REG["WIA2"], 0x09, self.name)
+        tr.write_u8(REG["CNTL3"], 0x01)  # soft reset
+        tr.sleep_s(0.001)
+        mode, odr = pick_odr(MODES, cfg.odr_hz, self.name)
+        tr.write_u8(REG["CNTL2"], 0x00)
+        tr.sleep_s(0.0001)
+        tr.write_u8(REG["CNTL2"], mode)
+        return ChipSettings(chip=self.name, odr_hz=odr, mag_lsb_uT=LSB_UT, mag_range_uT=4912.0,
+                            codes={"CNTL2": mode})
+
+    def read(self, tr: I2CTransport) -> MagReading | None:
+        return decode_ak09916(tr.read_regs(REG["ST1"], 9), self.mat_bs)
