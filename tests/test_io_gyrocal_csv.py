@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import io
 import time
 
 import numpy as np
@@ -205,7 +206,11 @@ def test_load_speed_60k_rows(tmp_path):
     """A 600 s, 100 Hz file must load fast (figure printed; asserted only loosely against regressions)."""
     t, g, a, m, temp = _walk(n=60_000)
     p = tmp_path / "long.csv"
-    write_gyrocal_csv(p, t, g, a, m, temp)
+    # np.savetxt writes faster than the shared writer; empty magnetometer cells as the writer does.
+    buf = io.StringIO()
+    np.savetxt(buf, np.column_stack([t, g, a, m, temp]), fmt="%.10g", delimiter=",",
+               header="t,gx,gy,gz,ax,ay,az,mx,my,mz,temp", comments="")
+    p.write_text(buf.getvalue().replace("nan", ""))
     t0 = time.perf_counter()
     rec = load_recording(p)
     el = time.perf_counter() - t0

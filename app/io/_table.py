@@ -70,8 +70,14 @@ class CsvTable:
     def _fill_fast(self) -> str:
         d = self.delimiter
         text = "\n" + "\n".join(self.rows) + "\n"
-        text = text.replace(d + d, d + "nan" + d).replace(d + d, d + "nan" + d)
-        return text.replace("\n" + d, "\nnan" + d).replace(d + "\n", d + "nan\n")
+        dd = d + d
+        if dd in text:
+            text = text.replace(dd, d + "nan" + d).replace(dd, d + "nan" + d)
+        if "\n" + d in text:
+            text = text.replace("\n" + d, "\nnan" + d)
+        if d + "\n" in text:
+            text = text.replace(d + "\n", d + "nan\n")
+        return text
 
     def _fill_regex(self) -> str:
         return _EMPTY[self.delimiter].sub(r"\1nan", "\n".join(self.rows))
@@ -126,9 +132,16 @@ def read_table(path: Path, delimiter: str | None = ",", text: str | None = None)
         delimiter = max(counts, key=counts.get)
     header = [c.strip().strip('"') for c in head.split(delimiter)]
     body = all_lines[h + 1 :]
-    keep = [i for i, ln in enumerate(body) if ln.strip() and not ln.lstrip().startswith("#")]
-    lines = np.asarray(keep, dtype=np.int64) + h + 2
-    rows = body if len(keep) == len(body) else [body[i] for i in keep]
+    while body and not body[-1].strip():
+        body.pop()
+    rest = "\n".join(body)
+    if "#" in rest or "\n\n" in rest or (body and not body[0].strip()) or "\n " in rest or "\n\t" in rest:
+        keep = [i for i, ln in enumerate(body) if ln.strip() and not ln.lstrip().startswith("#")]
+        rows = [body[i] for i in keep]
+        lines = np.asarray(keep, dtype=np.int64) + h + 2
+    else:  # the usual case: no blank or comment lines among the rows
+        rows = body
+        lines = np.arange(h + 2, h + 2 + len(body), dtype=np.int64)
     if not rows:
         raise InputFormatError(path, "no data rows after the header", line=h + 1)
     return CsvTable(path, header, h + 1, rows, lines, delimiter, meta)

@@ -16,8 +16,6 @@ import re
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from drivers.errors import InputFormatError
 
 from ._bundle import Bundle

@@ -22,8 +22,6 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from drivers.errors import InputFormatError
 
 from ._bundle import Bundle
