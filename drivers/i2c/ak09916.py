@@ -8,9 +8,11 @@ every read is one 9-byte burst ST1..ST2. CNTL2 0x31 continuous modes 10/20/50/10
 
 from __future__ import annotations
 
+import struct
+
 import numpy as np
 
-from .base import ChipSettings, MagConfig, MagReading, check_whoami, pick_odr
+from .base import ChipSettings, mount_vec, MagConfig, MagReading, check_whoami, pick_odr
 from .transport import I2CTransport
 
 __all__ = ["Ak09916", "decode_ak09916", "AK09916_MAT_BS"]
@@ -27,9 +29,8 @@ def decode_ak09916(block: bytes, mat_bs: np.ndarray = AK09916_MAT_BS) -> MagRead
         return None
     if block[8] & 0x08:
         return MagReading(None, overflow=True)
-    raw = np.frombuffer(block, dtype="<i2", count=3, offset=1)
-    v = mat_bs @ (raw * LSB_UT)
-    return MagReading((float(v[0]), float(v[1]), float(v[2])))
+    x, y, z = struct.unpack_from("<3h", block, 1)
+    return MagReading(mount_vec(mat_bs, (x * LSB_UT, y * LSB_UT, z * LSB_UT)))
 
 
 class Ak09916:

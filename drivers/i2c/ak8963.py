@@ -9,9 +9,11 @@ mag_x = gyro y, mag_y = gyro x, mag_z = -gyro z (kernel ``inv_mpu_magn_set_orien
 
 from __future__ import annotations
 
+import struct
+
 import numpy as np
 
-from .base import ChipSettings, MagConfig, MagReading, check_whoami, pick_odr
+from .base import ChipSettings, mount_vec, MagConfig, MagReading, check_whoami, pick_odr
 from .transport import I2CTransport
 
 __all__ = ["Ak8963", "decode_ak8963", "AK8963_MAT_BS", "REG"]
@@ -32,7 +34,7 @@ def asa_factor(asa: int) -> float:
     return (asa + 128) / 256.0
 
 
-def decode_ak8963(block: bytes, scale_uT: np.ndarray, mat_bs: np.ndarray = AK8963_MAT_BS
+def decode_ak8963(block: bytes, scale_uT: tuple[float, float, float], mat_bs: np.ndarray = AK8963_MAT_BS
                   ) -> MagReading | None:
     """Pure: the 8 bytes ST1..ST2 -> reading in the body frame (None when ST1.DRDY is clear).
 
@@ -42,9 +44,9 @@ def decode_ak8963(block: bytes, scale_uT: np.ndarray, mat_bs: np.ndarray = AK896
         return None
     if block[7] & ST2_HOFL:
         return MagReading(None, overflow=True)
-    raw = np.frombuffer(block, dtype="<i2", count=3, offset=1)
-    v = mat_bs @ (raw * scale_uT)
-    return MagReading((float(v[0]), float(v[1]), float(v[2])))
+    x, y, z = struct.unpack_from("<3h", block, 1)
+    sx, sy, sz = scale_uT
+    return MagReading(mount_vec(mat_bs, (x * sx, y * sy, z * sz)))
 
 
 class Ak8963:
@@ -53,7 +55,7 @@ class Ak8963:
     mat_bs = AK8963_MAT_BS
 
     def __init__(self) -> None:
-        self.scale_uT = np.full(3, LSB_UT_16BIT)
+        self.scale_uT = (LSB_UT_16BIT,) * 3
         self.asa = (128, 128, 128)
 
     def configure(self, tr: I2CTransport, cfg: MagConfig) -> ChipSettings:
@@ -63,7 +65,7 @@ class Ak8963:
         tr.write_u8(REG["CNTL1"], MODE_FUSE_ROM)
         tr.sleep_s(0.001)
         self.asa = tuple(tr.read_regs(REG["ASAX"], 3))
-        self.scale_uT = LSB_UT_16BIT * np.array([asa_factor(a) for a in self.asa])
+        self.scale_uT = tuple(LSB_UT_16BIT * asa_factor(a) for a in self.asa)
         tr.write_u8(REG["CNTL1"], MODE_POWER_DOWN)
         tr.sleep_s(0.0001)  # >= 100 us between mode changes (ak8975.c)
         mode, odr = pick_odr(MODES, cfg.odr_hz, "ak8963")

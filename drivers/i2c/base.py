@@ -27,6 +27,7 @@ from .transport import I2CTransport
 __all__ = [
     "G0_M_S2", "DEG_TO_RAD", "ImuConfig", "MagConfig", "ChipSettings", "ImuBatch", "MagReading",
     "ImuChip", "MagChip", "check_whoami", "pick_range", "pick_odr", "pick_lpf", "IDENTITY",
+    "apply_mount", "mount_vec",
 ]
 
 G0_M_S2 = 9.80665
@@ -173,6 +174,15 @@ def pick_lpf(table: dict[int, float], wanted: float | None, odr_hz: float) -> tu
     if below:
         return max(below, key=lambda kv: kv[1])
     return min(table.items(), key=lambda kv: kv[1])
+
+
+def mount_vec(mat_bs: np.ndarray, v: Sequence[float]) -> tuple[float, float, float]:
+    """One vector, chip -> body axes, in plain floats (single magnetometer readings: no numpy
+    overhead per call)."""
+    m = mat_bs.tolist() if isinstance(mat_bs, np.ndarray) else mat_bs
+    x, y, z = v
+    return (m[0][0] * x + m[0][1] * y + m[0][2] * z, m[1][0] * x + m[1][1] * y + m[1][2] * z,
+            m[2][0] * x + m[2][1] * y + m[2][2] * z)
 
 
 def apply_mount(counts: np.ndarray, lsb: float, mat_bs: np.ndarray) -> np.ndarray:

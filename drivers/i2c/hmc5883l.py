@@ -8,10 +8,12 @@ Axes: as the breakout's silkscreen (mag_mount overrides).
 
 from __future__ import annotations
 
+import struct
+
 import numpy as np
 
 from ..errors import DeviceError
-from .base import IDENTITY, ChipSettings, MagConfig, MagReading, check_whoami, pick_odr, pick_range
+from .base import IDENTITY, ChipSettings, mount_vec, MagConfig, MagReading, check_whoami, pick_odr, pick_range
 from .transport import I2CTransport
 
 __all__ = ["Hmc5883l", "decode_hmc5883l"]
@@ -25,11 +27,10 @@ OVERFLOW = -4096
 
 def decode_hmc5883l(data: bytes, lsb_uT: float, mat_bs: np.ndarray = IDENTITY) -> MagReading:
     """Pure: 6 bytes X, Z, Y (s16 BE) -> body-frame reading; -4096 in any channel -> overflow."""
-    x, z, y = np.frombuffer(data, dtype=">i2", count=3).tolist()
+    x, z, y = struct.unpack_from(">3h", data)
     if OVERFLOW in (x, y, z):
         return MagReading(None, overflow=True)
-    v = mat_bs @ (np.array([x, y, z], dtype=float) * lsb_uT)
-    return MagReading((float(v[0]), float(v[1]), float(v[2])))
+    return MagReading(mount_vec(mat_bs, (x * lsb_uT, y * lsb_uT, z * lsb_uT)))
 
 
 class Hmc5883l:

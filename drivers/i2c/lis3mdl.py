@@ -10,9 +10,11 @@ reported as overflow. Axes: taken as the IMU's (separate breakout; override with
 
 from __future__ import annotations
 
+import struct
+
 import numpy as np
 
-from .base import IDENTITY, ChipSettings, MagConfig, MagReading, check_whoami, pick_odr, pick_range
+from .base import IDENTITY, ChipSettings, mount_vec, MagConfig, MagReading, check_whoami, pick_odr, pick_range
 from .transport import I2CTransport
 
 __all__ = ["Lis3mdl", "decode_lis3mdl"]
@@ -30,14 +32,11 @@ def decode_lis3mdl(block: bytes, lsb_uT: float, mat_bs: np.ndarray = IDENTITY) -
     """Pure: STATUS, OUT_X..OUT_Z (s16 LE) [, TEMP] -> body-frame reading; None without ZYXDA."""
     if not block[0] & 0x08:
         return None
-    raw = np.frombuffer(block, dtype="<i2", count=3, offset=1)
-    if np.any(raw >= 32767) or np.any(raw <= -32768):
+    x, y, z = struct.unpack_from("<3h", block, 1)
+    if max(x, y, z) >= 32767 or min(x, y, z) <= -32768:
         return MagReading(None, overflow=True)
-    v = mat_bs @ (raw * lsb_uT)
-    temp = None
-    if len(block) >= 9:
-        temp = 25.0 + int.from_bytes(block[7:9], "little", signed=True) / 8.0
-    return MagReading((float(v[0]), float(v[1]), float(v[2])), temp_C=temp)
+    temp = 25.0 + struct.unpack_from("<h", block, 7)[0] / 8.0 if len(block) >= 9 else None
+    return MagReading(mount_vec(mat_bs, (x * lsb_uT, y * lsb_uT, z * lsb_uT)), temp_C=temp)
 
 
 class Lis3mdl:

@@ -9,9 +9,11 @@ overrides).
 
 from __future__ import annotations
 
+import struct
+
 import numpy as np
 
-from .base import IDENTITY, ChipSettings, MagConfig, MagReading, check_whoami, pick_odr, pick_range
+from .base import IDENTITY, ChipSettings, mount_vec, MagConfig, MagReading, check_whoami, pick_odr, pick_range
 from .transport import I2CTransport
 
 __all__ = ["Qmc5883l", "decode_qmc5883l"]
@@ -31,9 +33,8 @@ def decode_qmc5883l(status: int, data: bytes, lsb_uT: float, mat_bs: np.ndarray 
         return None
     if status & 0x02:
         return MagReading(None, overflow=True)
-    raw = np.frombuffer(data, dtype="<i2", count=3)
-    v = mat_bs @ (raw * lsb_uT)
-    return MagReading((float(v[0]), float(v[1]), float(v[2])))
+    x, y, z = struct.unpack_from("<3h", data)
+    return MagReading(mount_vec(mat_bs, (x * lsb_uT, y * lsb_uT, z * lsb_uT)))
 
 
 class Qmc5883l:
