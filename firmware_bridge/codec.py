@@ -101,20 +101,37 @@ def cobs_encode(data: bytes) -> bytes:
 
 
 def cobs_decode(encoded: bytes) -> bytes:
-    """Inverse of ``cobs_encode``; raises ``FrameError("framing", ...)`` on malformed input."""
+    """Inverse of ``cobs_encode``; raises ``FrameError("framing", ...)`` on malformed input.
+
+    Each code byte after the first sits exactly where the decoded data has its next zero (or
+    nothing, after a 0xFF block), so decoding rewrites those bytes in place and drops the first.
+    """
     if b"\x00" in encoded:
         raise FrameError("framing", "COBS: zero byte inside a frame")
-    out = bytearray()
-    i, n = 0, len(encoded)
-    while i < n:
+    n = len(encoded)
+    if n == 0:
+        return b""
+    out = bytearray(encoded)
+    drop = None
+    i = 0
+    while True:
         code = encoded[i]
         j = i + code
-        if j > n:
-            raise FrameError("framing", "COBS: not enough input bytes for length code")
-        out += encoded[i + 1:j]
+        if j >= n:
+            if j > n:
+                raise FrameError("framing", "COBS: not enough input bytes for length code")
+            break
+        if code == 0xFF:
+            if drop is None:
+                drop = []
+            drop.append(j)
+        else:
+            out[j] = 0
         i = j
-        if code < 0xFF and i < n:
-            out.append(0)
+    if drop:
+        for j in reversed(drop):
+            del out[j]
+    del out[0]
     return bytes(out)
 
 
@@ -543,7 +560,7 @@ class FrameDecoder:
             parts = buf.split(b"\x00")
             buf = parts.pop()
             if not self._synced or self._overlong:  # the rest of a partial or over-long run
-                c.bytes_discarded += len(parts[0])
+                c.bytes_discarded += len(parts[0]) + 1
                 self._synced, self._overlong = True, False
                 del parts[0]
         else:
@@ -557,7 +574,8 @@ class FrameDecoder:
         self._buf = buf
         frames: list[Frame] = []
         for chunk in parts:
-            if not chunk:
+            if not chunk:  # lone delimiter (the sender's sync byte): no frame, one byte
+                c.bytes_discarded += 1
                 continue
             try:
                 frame = decode_frame(chunk) if len(chunk) <= self._max else None
