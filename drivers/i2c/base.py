@@ -83,6 +83,7 @@ class ImuBatch:
     gyro_rad_s, accel_m_s2 : (N, 3); temp_C : (N,) (NaN where a frame carried none);
     invalid : frames the decoder had to discard (bad tag, invalid marker, truncated);
     skipped : samples the chip itself reports as lost before this batch (e.g. BMI160 skip frame).
+    temp_after_C : temperature in force after the last word (chips that batch it separately).
     """
 
     gyro_rad_s: np.ndarray
@@ -90,6 +91,7 @@ class ImuBatch:
     temp_C: np.ndarray
     invalid: int = 0
     skipped: int = 0
+    temp_after_C: float = float("nan")  # temperature in force after the batch (LSM6DSOX temp words)
 
     @classmethod
     def empty(cls) -> "ImuBatch":

@@ -78,7 +78,8 @@ def decode_lsm6dsox_fifo(buf: bytes, gyro_lsb_rad_s: float, accel_lsb_m_s2: floa
     last = np.maximum(pairs_g, pairs_a)
     return ImuBatch(apply_mount(data[pairs_g], gyro_lsb_rad_s, mat_bs),
                     apply_mount(data[pairs_a], accel_lsb_m_s2, mat_bs),
-                    temp_word[last] if len(last) else np.zeros(0), invalid=unknown + unpaired)
+                    temp_word[last] if len(last) else np.zeros(0), invalid=unknown + unpaired,
+                    temp_after_C=float(temp_word[-1]) if n else last_temp_C)
 
 
 class Lsm6dsox:
@@ -145,6 +146,5 @@ class Lsm6dsox:
             return ImuBatch.empty(), False
         batch = decode_lsm6dsox_fifo(b"".join(chunks), s.gyro_lsb_rad_s, s.accel_lsb_m_s2, self.mat_bs,
                                      self.last_temp_C)
-        if len(batch):
-            self.last_temp_C = float(batch.temp_C[-1])
+        self.last_temp_C = batch.temp_after_C
         return batch, False
