@@ -272,3 +272,12 @@ def test_mpu6050_mat_folders(name, up_axis, bias_dps):
     assert rec.temp_C is not None and 23.5 < rec.temp_C.mean() < 25.0
     assert 20 < np.nanmedian(np.linalg.norm(rec.mag_uT, axis=1)) < 80  # gauss -> uT
     assert rec.meta["t_stored_s"].shape == (len(rec),)
+
+
+def test_supported_formats_listed():
+    from app.io import supported_formats
+
+    names = supported_formats()
+    for n in ("gyrocal-csv", "tyrex-android", "xio-csv", "mobgap-csv", "mpu6050-mat", "sensor-logger", "phyphox",
+              "ipin-logfile", "generic-csv"):
+        assert n in names

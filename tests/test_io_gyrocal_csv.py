@@ -216,3 +216,41 @@ def test_load_speed_60k_rows(tmp_path):
     el = time.perf_counter() - t0
     print(f"\ngyrocal CSV 60k rows (with mag, temp): {el * 1000:.0f} ms, {len(rec) / el:,.0f} rows/s")
     assert len(rec) == 60_000
+
+
+def test_corrupted_files_give_one_line_errors_only(tmp_path):
+    """Random corruption (truncation, stray bytes, swapped/deleted lines): a Recording or a one-line
+    InputFormatError naming the file, never another exception."""
+    import random
+
+    t, g, a, m, temp = _walk(n=300)
+    src = tmp_path / "src.csv"
+    write_gyrocal_csv(src, t, g, a, m, temp, meta={"device": "x"})
+    clean = src.read_bytes()
+    rng = random.Random(7)
+    outcomes = {"ok": 0, "error": 0}
+    for k in range(60):
+        data = bytearray(clean)
+        op = k % 4
+        if op == 0:
+            data = data[: rng.randrange(len(data))]
+        elif op == 1:
+            for _ in range(rng.randrange(1, 10)):
+                data[rng.randrange(len(data))] = rng.choice(b",;\n x-.e#\x00\xff9")
+        elif op == 2:
+            lines = data.split(b"\n")
+            i, j = rng.randrange(2, len(lines) - 1), rng.randrange(2, len(lines) - 1)
+            lines[i], lines[j] = lines[j], lines[i]
+            data = bytearray(b"\n".join(lines))
+        else:
+            i = rng.randrange(len(data))
+            data[i:i] = rng.choice([b",,,", b"nan", b"inf", b"1e400", b"\n#x\n", b'"', b"\n\n"])
+        p = tmp_path / f"c{k}.csv"
+        p.write_bytes(bytes(data))
+        try:
+            load_recording(p)
+            outcomes["ok"] += 1
+        except InputFormatError as err:
+            assert "\n" not in str(err) and str(err).startswith(str(p))
+            outcomes["error"] += 1
+    assert outcomes["error"] > 20

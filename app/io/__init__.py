@@ -11,7 +11,7 @@ from pathlib import Path
 
 from drivers.errors import InputFormatError
 
-from .detect import detect_format, load_recording
+from .detect import detect_format, load_recording, supported_formats
 from .gyrocal_csv import read_gyrocal_csv, write_gyrocal_csv
 from .recording import Recording
 from .tyrex import read_tyrex_android
@@ -20,6 +20,7 @@ __all__ = [
     "Recording",
     "load_recording",
     "detect_format",
+    "supported_formats",
     "describe",
     "read_gyrocal_csv",
     "write_gyrocal_csv",

@@ -15,7 +15,7 @@ from drivers.errors import InputFormatError
 
 from .recording import Recording
 
-__all__ = ["detect_format", "load_recording", "FORMATS"]
+__all__ = ["detect_format", "load_recording", "supported_formats", "FORMATS"]
 
 _HEAD_BYTES = 8192
 
@@ -106,6 +106,15 @@ def detect_format(path: str | Path) -> str:
         f"format not recognised (first line {first!r}); for another CSV pass a column mapping, "
         "e.g. t=time:s,gx=gyro_x:dps,...",
     )
+
+
+def supported_formats() -> list[str]:
+    """Names of every format ``load_recording`` detects (plus "generic-csv" with a mapping)."""
+    global _registered
+    if not _registered:
+        _register_optional()
+        _registered = True
+    return [f[0] for f in FORMATS] + ["generic-csv"]
 
 
 def _reader(name: str) -> Callable[..., Recording]:

@@ -27,6 +27,7 @@ import numpy as np
 from drivers.errors import InputFormatError
 
 from ._checks import build, check_finite, check_rows, check_time
+from ._merge import clip_to_span, events_onto, interp_onto
 from .recording import Recording
 
 __all__ = ["read_tyrex_android", "is_tyrex_android", "CONTEXT_BY_MOTION"]
@@ -144,14 +145,14 @@ def read_tyrex_android(path: str | Path) -> Recording:
         check_time(p, d[:, 0], ln)
 
     # Gyro samples inside the accelerometer's span, so that interpolation never extrapolates.
-    inside = (g[:, 0] >= a[0, 0]) & (g[:, 0] <= a[-1, 0])
+    inside = clip_to_span(g[:, 0], a[:, 0])
     dropped = int(g.shape[0] - inside.sum())
     g = g[inside]
     g_lines = g_lines[inside]
     if g.shape[0] < 2:
         raise InputFormatError(folder, "gyroscope.txt and accelerometer.txt do not overlap in time")
     t_s = g[:, 0]
-    accel = np.column_stack([np.interp(t_s, a[:, 0], a[:, k]) for k in (1, 2, 3)])
+    accel = interp_onto(t_s, a[:, 0], a[:, 1:4])
 
     meta: dict[str, Any] = {"format": "tyrex-android", **_properties(folder / "record.properties")}
     meta["android_bias_rad_s"] = g[:, 4:7].copy()
@@ -165,10 +166,9 @@ def read_tyrex_android(path: str | Path) -> Recording:
         check_finite(mpath, "t", m[:, 0], m_lines)
         check_finite(mpath, "values", m[:, 1:], m_lines)
         check_time(mpath, m[:, 0], m_lines)
-        idx = np.searchsorted(t_s, m[:, 0], side="left")  # first gyro sample at or after the reading
-        ok = idx < t_s.shape[0]
-        mag = np.full((t_s.shape[0], 3), np.nan)
-        mag[idx[ok]] = m[ok, 1:4]  # two readings on one sample: the later one wins
+        mag, landed = events_onto(t_s, m[:, 0], m[:, 1:4])  # first gyro sample at or after each reading
+        meta["mag_readings"] = int(m.shape[0])
+        meta["mag_readings_merged"] = landed
         meta["android_hard_iron_uT"] = m[:, 4:7].mean(axis=0)
         meta["android_hard_iron_uT_per_reading"] = m[:, 4:7].copy()
         meta["mag_rate_hz"] = (m.shape[0] - 1) / float(m[-1, 0] - m[0, 0]) if m.shape[0] > 1 else 0.0
