@@ -40,6 +40,8 @@ typedef struct {
     int fd;
     int txBlock;
     uint8_t axisMap[3];
+    uint8_t tx[4096];
+    size_t txLength;
 } Board;
 
 static uint32_t NowUs(void *handle) {
@@ -61,24 +63,39 @@ static int32_t WriteRegs(void *handle, uint8_t reg, const uint8_t *data, uint16_
     return Mpu6050SimWrite(&((Board *)handle)->sim, reg, data, length);
 }
 
+/* The board's TX FIFO in front of the USB/pty link, like a CDC driver's: whole frames go in or are
+   dropped (firmware counts them); the link drains it as fast as the host reads. */
+static void Drain(Board *b, int block) {
+    while (b->txLength > 0) {
+        const ssize_t n = write(b->fd, b->tx, b->txLength);
+        if (n > 0) {
+            memmove(b->tx, b->tx + n, b->txLength - (size_t)n);
+            b->txLength -= (size_t)n;
+        } else if (n < 0 && errno == EINTR) {
+            continue;
+        } else if (n < 0 && errno == EAGAIN) {
+            if (!block) return;
+            struct pollfd p = {b->fd, POLLOUT, 0};
+            (void)poll(&p, 1, 100);
+        } else {
+            b->txLength = 0; /* master gone: the bytes go nowhere */
+            return;
+        }
+    }
+}
+
 static bool Transmit(void *handle, const uint8_t *data, size_t length) {
     Board *b = handle;
-    size_t done = 0;
-    while (done < length) {
-        const ssize_t n = write(b->fd, data + done, length - done);
-        if (n > 0) {
-            done += (size_t)n;
-            continue;
+    Drain(b, 0);
+    if (length > sizeof b->tx - b->txLength) {
+        if (!b->txBlock) {
+            return false; /* TX FIFO full: the frame is dropped */
         }
-        if (n < 0 && errno != EAGAIN && errno != EINTR) {
-            return false; /* master gone */
-        }
-        if (n < 0 && errno == EAGAIN && done == 0 && !b->txBlock) {
-            return false; /* TX buffer full: drop the whole frame */
-        }
-        struct pollfd p = {b->fd, POLLOUT, 0};
-        (void)poll(&p, 1, 100);
+        Drain(b, 1);
     }
+    memcpy(b->tx + b->txLength, data, length);
+    b->txLength += length;
+    Drain(b, 0);
     return true;
 }
 
@@ -199,6 +216,7 @@ int main(int argc, char **argv) {
                 BridgeAppReceive(&app, rx, (size_t)n);
             }
             BridgeAppUpdate(&app);
+            Drain(&board, 0);
             if (Mpu6050SimPeriodUs(&board.sim) != periodUs || board.simTimeUs != planned) {
                 break; /* new rate or a delay: ask again for the instants that follow */
             }
