@@ -243,3 +243,11 @@ def test_fuzz_a_million_random_and_mutated_frames():
     # every byte is accounted for: delivered frames, counted discards, or the unfinished tail
     assert ok_bytes + c.bytes_discarded + len(dec._buf) == total_bytes
     assert c.crc_errors > 0 and c.framing_errors > 0 and c.duplicates > 0 and c.frames_lost > 0
+
+
+def test_bench_decoder_reports_consistent_figures():
+    from firmware_bridge.bench import bench_decoder
+
+    r = bench_decoder(n_frames=200)
+    assert r["samples"] == 1600 and r["decode_samples_per_s"] > 0
+    assert r["decode_and_scale_samples_per_s"] <= r["decode_samples_per_s"]
