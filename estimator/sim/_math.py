@@ -135,13 +135,13 @@ def continuous_quat(q: np.ndarray) -> np.ndarray:
 def smoothstep(x: np.ndarray) -> np.ndarray:
     """C-infinity step: 0 for x <= 0, 1 for x >= 1, f(x) / (f(x) + f(1 - x)) with f(x) = exp(-1/x)."""
     x = np.asarray(x, float)
-
-    def f(u):
-        pos = u > 0.0
-        return np.where(pos, np.exp(-1.0 / np.where(pos, u, 1.0)), 0.0)
-
-    a, b = f(x), f(1.0 - x)
-    return a / (a + b)
+    out = (x >= 1.0).astype(float)
+    m = (x > 0.0) & (x < 1.0)
+    if m.any():
+        xm = x[m]
+        a, b = np.exp(-1.0 / xm), np.exp(-1.0 / (1.0 - xm))
+        out[m] = a / (a + b)
+    return out
 
 
 def bump(x: np.ndarray) -> np.ndarray:
