@@ -80,33 +80,24 @@ def find_gaps(t_s: np.ndarray, factor: float = GAP_FACTOR) -> list[tuple[float, 
     return [(float(t_s[i]), float(dt[i])) for i in idx]
 
 
-def _still_windows(t_s: np.ndarray, accel_m_s2: np.ndarray) -> list[slice]:
-    """~1 s windows in which the accelerometer says the device lies still."""
-    dt = float(np.median(np.diff(t_s)))
-    w = max(5, int(round(1.0 / dt))) if dt > 0 else 50
-    n = t_s.shape[0] // w
-    if n == 0:
-        return []
-    a = np.linalg.norm(accel_m_s2[: n * w], axis=1).reshape(n, w)
-    still = (a.std(axis=1) < _STILL_ACCEL_STD_M_S2) & (np.abs(a.mean(axis=1) - G0_M_S2) < 1.0)
-    return [slice(k * w, (k + 1) * w) for k in np.flatnonzero(still)]
+def _windows(t_s: np.ndarray, gyro_rad_s: np.ndarray, accel_m_s2: np.ndarray) -> dict[str, np.ndarray]:
+    """Back-to-back ~1 s window statistics (the reference detector's, estimator.reference)."""
+    from estimator.reference import window_statistics
+
+    return window_statistics(t_s, gyro_rad_s, accel_m_s2, window_s=1.0, step_s=1.0)
 
 
-def _quiet_accel_norm(t_s: np.ndarray, accel_m_s2: np.ndarray) -> float:
-    """|a| where the device moves least: the mean over the quietest quarter of ~1 s windows.
+def _quiet_accel_norm(accel_m_s2: np.ndarray, win: dict[str, np.ndarray]) -> float:
+    """|a| where the device moves least: the mean over the quietest quarter of the windows.
 
     At rest that is gravity in the file's unit (~9.8 m/s^2, ~1 g), or the noise floor if gravity was
     removed; motion does not bias it as a plain median would.
     """
-    a = np.linalg.norm(accel_m_s2, axis=1)
-    dt = float(np.median(np.diff(t_s))) if t_s.shape[0] > 1 else 0.0
-    w = max(5, int(round(1.0 / dt))) if dt > 0 else 50
-    n = a.shape[0] // w
+    n = win["i0"].size
     if n < 2:
-        return float(np.median(a))
-    win = a[: n * w].reshape(n, w)
-    quiet = np.argsort(win.std(axis=1))[: max(1, n // 4)]
-    return float(np.median(win[quiet].mean(axis=1)))
+        return float(np.median(np.linalg.norm(accel_m_s2, axis=1)))
+    quiet = np.argsort(win["accel_std_m_s2"], kind="stable")[: max(1, n // 4)]
+    return float(np.median(win["accel_norm_m_s2"][quiet]))
 
 
 def check_units(
@@ -126,7 +117,8 @@ def check_units(
     catches a file whose header claims one unit while its numbers are in another.
     """
     first = _line(lines, 0)
-    a_med = _quiet_accel_norm(t_s, accel_m_s2)
+    win = _windows(t_s, gyro_rad_s, accel_m_s2)
+    a_med = _quiet_accel_norm(accel_m_s2, win)
     if 0.5 <= a_med <= 2.0:
         raise InputFormatError(
             path,
@@ -166,17 +158,21 @@ def check_units(
             "multiply by pi/180",
             line=_line(lines, i),
         )
-    wins = _still_windows(t_s, accel_m_s2)
-    if wins:
-        g_med = float(np.median([np.median(np.linalg.norm(gyro_rad_s[s], axis=1)) for s in wins]))
-        g_std = float(np.median([gyro_rad_s[s].std(axis=0).max() for s in wins]))
+    # Windows in which the accelerometer says the device lies still: the gyro reads bias + noise only.
+    still = np.flatnonzero(
+        (win["accel_std_m_s2"] < _STILL_ACCEL_STD_M_S2) & (np.abs(win["accel_norm_m_s2"] - G0_M_S2) < 1.0)
+    )
+    if still.size:
+        g_med = float(np.median([np.median(np.linalg.norm(gyro_rad_s[win["i0"][k] : win["i1"][k] + 1], axis=1))
+                                 for k in still]))
+        g_std = float(np.median(win["gyro_std_rad_s"][still]))
         if g_med > _STILL_GYRO_MEDIAN_MAX_RAD_S or g_std > _STILL_GYRO_STD_MAX_RAD_S:
             raise InputFormatError(
                 path,
                 f"gyro ({gyro_cols}) looks like deg/s, not rad/s: while the accelerometer says the device lies "
                 f"still the gyro reads median |g| = {g_med:.3g} with noise std {g_std:.3g} (rad/s would be "
                 f"< {_STILL_GYRO_MEDIAN_MAX_RAD_S} and < {_STILL_GYRO_STD_MAX_RAD_S}); multiply by pi/180",
-                line=_line(lines, wins[0].start),
+                line=_line(lines, int(win["i0"][still[0]])),
             )
 
     if mag_uT is not None:

@@ -68,8 +68,13 @@ def read_mapped(
     meta: dict[str, Any],
     *,
     time_offset_s: float = 0.0,
+    drop_duplicates: bool = True,
 ) -> Recording:
-    """Build a Recording from ``spec``: channel -> (column index, factor to SI)."""
+    """Build a Recording from ``spec``: channel -> (column index, factor to SI).
+
+    ``drop_duplicates`` drops rows identical to the previous one (some loggers repeat rows); without
+    it a repeated row is a repeated timestamp, an error.
+    """
     path = tab.path
     missing = [c for c in _REQUIRED if c not in spec]
     if missing:
@@ -80,14 +85,22 @@ def read_mapped(
     chans = [c for c in CHANNELS if c in spec]
     data = tab.columns([spec[c][0] for c in chans])
     data = data * np.array([spec[c][1] for c in chans])
-    data, lines, dup = drop_exact_duplicates(data, tab.lines)
+    if drop_duplicates:
+        data, lines, dup = drop_exact_duplicates(data, tab.lines)
+    else:
+        lines, dup = tab.lines, 0
     k = {c: i for i, c in enumerate(chans)}
     t_s = data[:, k["t"]] + time_offset_s
     gyro = data[:, [k["gx"], k["gy"], k["gz"]]]
     accel = data[:, [k["ax"], k["ay"], k["az"]]]
     mag = data[:, [k["mx"], k["my"], k["mz"]]] if mag_keys else None
-    if mag is not None and np.isnan(mag).all():
-        mag = None
+    if mag is not None:
+        partial = np.isnan(mag).any(axis=1) & ~np.isnan(mag).all(axis=1)
+        if partial.any():
+            i = int(np.flatnonzero(partial)[0])
+            raise InputFormatError(path, "incomplete magnetometer reading (mx,my,mz all or none)", line=int(lines[i]))
+        if np.isnan(mag).all():
+            mag = None
     temp = data[:, k["temp"]] if "temp" in k else None
     if temp is not None and np.isnan(temp).all():
         temp = None

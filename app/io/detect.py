@@ -56,35 +56,30 @@ FORMATS: list[tuple[str, Callable[[Path], bool] | None, Callable[[Path, bytes], 
 ]
 
 
-def _register_optional() -> None:
-    """Importers of the published formats register their sniffers here (see each module)."""
-    for mod in ("app.io.xio", "app.io.mobgap", "app.io.mpu6050_mat", "app.io.sensor_logger",
-                "app.io.phyphox", "app.io.ipin"):
-        try:
-            m = importlib.import_module(mod)
-        except ModuleNotFoundError as err:
-            if err.name != mod:
-                raise
-            continue
-        for entry in getattr(m, "FORMAT_ENTRIES", []):
-            if entry[0] not in {f[0] for f in FORMATS}:
-                FORMATS.append(entry)
+_optional_registered = False
 
 
-_registered = False
+def _formats() -> list[tuple[str, Callable[[Path], bool] | None, Callable[[Path, bytes], bool] | None, str]]:
+    """FORMATS, with the published-format importers registered on first use (each module's FORMAT_ENTRIES)."""
+    global _optional_registered
+    if not _optional_registered:
+        for mod in ("app.io.xio", "app.io.mobgap", "app.io.mpu6050_mat", "app.io.sensor_logger",
+                    "app.io.phyphox", "app.io.ipin"):
+            for entry in importlib.import_module(mod).FORMAT_ENTRIES:
+                if entry[0] not in {f[0] for f in FORMATS}:
+                    FORMATS.append(entry)
+        _optional_registered = True
+    return FORMATS
 
 
 def detect_format(path: str | Path) -> str:
     """The format name of ``path`` (a file or a recording folder); InputFormatError if none fits."""
-    global _registered
-    if not _registered:
-        _register_optional()
-        _registered = True
+    formats = _formats()
     path = Path(path)
     if not path.exists():
         raise InputFormatError(path, "no such file or folder")
     if path.is_dir():
-        for name, dir_sniff, _, _ in FORMATS:
+        for name, dir_sniff, _, _ in formats:
             if dir_sniff is not None and dir_sniff(path):
                 return name
         listing = ", ".join(sorted(p.name for p in path.iterdir())[:8])
@@ -93,11 +88,11 @@ def detect_format(path: str | Path) -> str:
         head = _head(path)
     except OSError as err:
         raise InputFormatError(path, f"cannot read: {err.strerror or err}") from None
-    for name, _, file_sniff, _ in FORMATS:
+    for name, _, file_sniff, _ in formats:
         if file_sniff is not None and file_sniff(path, head):
             return name
     # A file inside a recording folder stands for its folder (e.g. .../Texting/gyroscope.txt).
-    for name, dir_sniff, _, _ in FORMATS:
+    for name, dir_sniff, _, _ in formats:
         if dir_sniff is not None and dir_sniff(path.parent) and not zipfile.is_zipfile(path):
             return name
     first = _first_non_comment(_text_lines(head, 5))[:60] if b"\0" not in head[:512] else "<binary>"
@@ -110,15 +105,11 @@ def detect_format(path: str | Path) -> str:
 
 def supported_formats() -> list[str]:
     """Names of every format ``load_recording`` detects (plus "generic-csv" with a mapping)."""
-    global _registered
-    if not _registered:
-        _register_optional()
-        _registered = True
-    return [f[0] for f in FORMATS] + ["generic-csv"]
+    return [f[0] for f in _formats()] + ["generic-csv"]
 
 
 def _reader(name: str) -> Callable[..., Recording]:
-    for fname, _, _, target in FORMATS:
+    for fname, _, _, target in _formats():
         if fname == name:
             mod, func = target.split(":")
             return getattr(importlib.import_module(mod), func)

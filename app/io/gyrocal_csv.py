@@ -13,7 +13,7 @@ import numpy as np
 
 from drivers.errors import InputFormatError
 
-from ._checks import build
+from ._mapped import CHANNELS, read_mapped
 from ._table import read_table
 from .recording import Recording
 
@@ -51,8 +51,8 @@ def write_gyrocal_csv(
             f.write(",".join(_fmt(v) for v in row) + "\n")
 
 
-_REQUIRED = ("t", "gx", "gy", "gz", "ax", "ay", "az")
-_MAG = ("mx", "my", "mz")
+_REQUIRED = CHANNELS[:7]  # t, gx..gz, ax..az
+_MAG = CHANNELS[7:10]
 
 
 def read_gyrocal_csv(path: str | Path) -> Recording:
@@ -87,28 +87,9 @@ def read_gyrocal_csv(path: str | Path) -> Recording:
         raise InputFormatError(
             path, f"magnetometer columns incomplete: have {','.join(mag_present)}, need mx,my,mz", line=tab.header_line
         )
-    names = list(_REQUIRED) + (list(_MAG) if mag_present else []) + (["temp"] if "temp" in col else [])
-    data = tab.columns([col[c] for c in names])
-    lines = tab.lines
-
-    k = {c: i for i, c in enumerate(names)}
-    t_s = data[:, k["t"]]
-    gyro = data[:, [k["gx"], k["gy"], k["gz"]]]
-    accel = data[:, [k["ax"], k["ay"], k["az"]]]
-    mag = None
-    if mag_present:
-        mag = data[:, [k["mx"], k["my"], k["mz"]]]
-        partial = np.isnan(mag).any(axis=1) & ~np.isnan(mag).all(axis=1)
-        if partial.any():
-            i = int(np.flatnonzero(partial)[0])
-            raise InputFormatError(path, "incomplete magnetometer reading (mx,my,mz all or none)", line=int(lines[i]))
-        if np.isnan(mag).all():
-            mag = None
-    temp = data[:, k["temp"]] if "temp" in k else None
-    if temp is not None and np.isnan(temp).all():
-        temp = None
+    spec = {c: (col[c], 1.0) for c in (*_REQUIRED, *mag_present, *(["temp"] if "temp" in col else []))}
     meta = tab.meta
     if meta.get("format", "gyrocal-csv") != "gyrocal-csv":
         meta["source_format"] = meta["format"]  # a "# format:" line written by whoever made the file
     meta["format"] = "gyrocal-csv"
-    return build(path, t_s, gyro, accel, mag, temp, meta, lines)
+    return read_mapped(tab, spec, meta, drop_duplicates=False)
