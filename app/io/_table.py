@@ -18,10 +18,22 @@ import numpy as np
 
 from drivers.errors import InputFormatError
 
-__all__ = ["CsvTable", "read_table", "read_text"]
+__all__ = ["CsvTable", "read_table", "read_text", "header_cells"]
 
 _EMPTY = {",": re.compile(r"(^|,)[ \t]*(?=,|$)", re.M), ";": re.compile(r"(^|;)[ \t]*(?=;|$)", re.M),
           "\t": re.compile(r"(^|\t)[ ]*(?=\t|$)", re.M)}
+
+
+def header_cells(head: bytes) -> list[str]:
+    """Cells of the first non-blank, non-``#`` line of a file's first bytes (for format sniffing):
+    split on the most frequent of , ; tab, stripped of blanks and quotes."""
+    text = head.decode("utf-8-sig", errors="replace").replace("\r\n", "\n").replace("\r", "\n")
+    for line in text.split("\n"):
+        s = line.strip()
+        if s and not s.startswith("#"):
+            delim = max((",", ";", "\t"), key=s.count)
+            return [c.strip().strip('"') for c in s.split(delim)]
+    return []
 
 
 def read_text(path: Path) -> str:

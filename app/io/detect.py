@@ -13,6 +13,7 @@ from typing import Callable
 
 from drivers.errors import InputFormatError
 
+from ._table import header_cells
 from .recording import Recording
 
 __all__ = ["detect_format", "load_recording", "supported_formats", "FORMATS"]
@@ -25,21 +26,8 @@ def _head(path: Path) -> bytes:
         return f.read(_HEAD_BYTES)
 
 
-def _text_lines(head: bytes, n: int = 30) -> list[str]:
-    text = head.decode("utf-8-sig", errors="replace").replace("\r\n", "\n").replace("\r", "\n")
-    return [ln for ln in text.split("\n")[:n]]
-
-
-def _first_non_comment(lines: list[str]) -> str:
-    for ln in lines:
-        s = ln.strip()
-        if s and not s.startswith("#"):
-            return s
-    return ""
-
-
 def _is_gyrocal_csv(path: Path, head: bytes) -> bool:
-    header = {c.strip().lower() for c in _first_non_comment(_text_lines(head)).split(",")}
+    header = {c.lower() for c in header_cells(head)}
     return {"t", "gx", "gy", "gz", "ax", "ay", "az"} <= header
 
 
@@ -95,7 +83,7 @@ def detect_format(path: str | Path) -> str:
     for name, dir_sniff, _, _ in formats:
         if dir_sniff is not None and dir_sniff(path.parent) and not zipfile.is_zipfile(path):
             return name
-    first = _first_non_comment(_text_lines(head, 5))[:60] if b"\0" not in head[:512] else "<binary>"
+    first = ",".join(header_cells(head))[:60] if b"\0" not in head[:512] else "<binary>"
     raise InputFormatError(
         path,
         f"format not recognised (first line {first!r}); for another CSV pass a column mapping, "

@@ -14,7 +14,7 @@ from pathlib import Path
 
 from ._checks import G0_M_S2
 from ._mapped import read_mapped
-from ._table import read_table
+from ._table import header_cells, read_table
 from .recording import Recording
 
 __all__ = ["read_mobgap_csv", "FORMAT_ENTRIES", "MOBGAP_RATE_HZ"]
@@ -24,8 +24,7 @@ _HEADER = ["samples", "acc_x", "acc_y", "acc_z", "gyr_x", "gyr_y", "gyr_z"]
 
 
 def is_mobgap_csv(path: Path, head: bytes) -> bool:
-    first = head.decode("utf-8-sig", errors="replace").lstrip().split("\n", 1)[0]
-    cols = [c.strip().lower() for c in first.split(",")]
+    cols = [c.lower() for c in header_cells(head)]
     return cols[:1] == ["samples"] and set(_HEADER) <= set(cols)
 
 

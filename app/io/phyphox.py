@@ -22,7 +22,7 @@ from ._bundle import Bundle
 from ._checks import build
 from ._mapped import load_stream, unit_scale
 from ._merge import clip_to_span, events_onto, interp_onto
-from ._table import CsvTable, read_table
+from ._table import CsvTable, header_cells, read_table
 from .recording import Recording
 
 __all__ = ["read_phyphox", "FORMAT_ENTRIES"]
@@ -44,12 +44,6 @@ def _kind(quantity: str) -> str | None:
     return None
 
 
-def _header_cells(head: bytes) -> list[str]:
-    first = head.decode("utf-8-sig", errors="replace").lstrip().split("\n", 1)[0]
-    delim = max((",", ";", "\t"), key=first.count)
-    return [c.strip().strip('"') for c in first.split(delim)]
-
-
 def _kinds(cells: list[str]) -> set[str]:
     out = set()
     for c in cells[1:]:
@@ -69,7 +63,7 @@ def _sniff_bundle(b: Bundle | None) -> bool:
     if b is None:
         return False
     name = b.find("Gyroscope.csv")
-    return name is not None and _is_phyphox_header(_header_cells(b.head(name)))
+    return name is not None and _is_phyphox_header(header_cells(b.head(name)))
 
 
 def is_phyphox_dir(path: Path) -> bool:
@@ -79,7 +73,7 @@ def is_phyphox_dir(path: Path) -> bool:
 def is_phyphox_file(path: Path, head: bytes) -> bool:
     if head.startswith(b"PK"):
         return _sniff_bundle(Bundle.open(path))
-    cells = _header_cells(head)
+    cells = header_cells(head)
     return _is_phyphox_header(cells) and {"gyro", "accel"} <= _kinds(cells)
 
 

@@ -28,7 +28,7 @@ from ._bundle import Bundle
 from ._checks import build
 from ._mapped import load_stream
 from ._merge import clip_to_span, events_onto, interp_onto
-from ._table import read_table
+from ._table import header_cells, read_table
 from .recording import Recording
 
 __all__ = ["read_sensor_logger", "FORMAT_ENTRIES"]
@@ -38,9 +38,7 @@ _XYZ = ("x", "y", "z")
 
 
 def _is_sl_csv(head: bytes) -> bool:
-    first = head.decode("utf-8-sig", errors="replace").lstrip().split("\n", 1)[0].lower()
-    cols = [c.strip().strip('"') for c in first.split(",")]
-    return cols[:2] == ["time", "seconds_elapsed"]
+    return [c.lower() for c in header_cells(head)[:2]] == ["time", "seconds_elapsed"]
 
 
 def _sniff_bundle(b: Bundle | None) -> bool:

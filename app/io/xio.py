@@ -14,7 +14,7 @@ from pathlib import Path
 from drivers.errors import InputFormatError
 
 from ._mapped import read_mapped, unit_scale
-from ._table import read_table
+from ._table import header_cells, read_table
 from .recording import Recording
 
 __all__ = ["read_xio_csv", "FORMAT_ENTRIES"]
@@ -26,12 +26,8 @@ _TEMP = re.compile(r"^Temperature \((.+)\)$")
 _KIND = {"gyroscope": ("gyro", "g"), "accelerometer": ("accel", "a"), "magnetometer": ("mag", "m")}
 
 
-def _first_line(head: bytes) -> str:
-    return head.decode("utf-8-sig", errors="replace").lstrip().split("\n", 1)[0].strip()
-
-
 def is_xio_csv(path: Path, head: bytes) -> bool:
-    first = [c.strip() for c in _first_line(head).split(",")]
+    first = header_cells(head)
     return bool(first) and bool(_TIME.match(first[0])) and any(_COL.match(c) for c in first[1:])
 
 
