@@ -25,6 +25,7 @@ import numpy as np
 from drivers.errors import InputFormatError
 
 from ._checks import G0_M_S2, build
+from ._merge import events_onto
 from .recording import Recording
 
 __all__ = ["read_mpu6050_mat", "FORMAT_ENTRIES", "MPU6050_RATE_HZ"]
@@ -116,13 +117,10 @@ def read_mpu6050_mat(path: str | Path, rate_hz: float = MPU6050_RATE_HZ) -> Reco
             temp_C = np.interp(t_stored, temp[:, 0], temp[:, 1])
     mag = None
     if m is not None:
-        idx = np.searchsorted(t_stored, m[:, 0], side="left")
-        ok = idx < t_stored.shape[0]
-        mag = np.full((g.shape[0], 3), np.nan)
-        mag[idx[ok]] = m[ok, 1:4] * 100.0  # gauss -> uT
+        mag, landed = events_onto(t_stored, m[:, 0], m[:, 1:4] * 100.0)  # gauss -> uT
         meta["mag_frame"] = "HMC5883L axes (mounting relative to the MPU-6050 not documented)"
         meta["mag_readings"] = int(m.shape[0])
-        meta["mag_readings_merged"] = int(np.unique(idx[ok]).size)
+        meta["mag_readings_merged"] = landed
     return build(folder, t_s, gyro, accel, mag, temp_C, meta, lines=None,
                  names={"gyro": "gyroBuffer", "accel": "accelBuffer", "mag": "compassBuffer"})
 
