@@ -420,3 +420,30 @@ def test_bad_arguments(kwargs, match):
     args = dict(context="hold", duration_s=60.0, seed=1) | kwargs
     with pytest.raises(ValueError, match=match):
         simulate_walk(args.pop("context"), args.pop("duration_s"), args.pop("seed"), **args)
+
+
+def test_gauss_markov_matches_the_recursion():
+    from estimator.sim.walk import _gauss_markov
+
+    t = np.cumsum(np.random.default_rng(0).uniform(0.005, 0.015, 3000))
+    sig, tau = np.array([1.0, 0.5]), np.array([0.5, 20.0])  # several blocks for the first column
+    x = _gauss_markov(t, sig, tau, np.random.default_rng(1))
+    w = np.random.default_rng(1).standard_normal((len(t), 2))
+    y = np.empty_like(x)
+    y[0] = sig * w[0]
+    for k in range(1, len(t)):
+        ph = np.exp(-(t[k] - t[k - 1]) / tau)
+        y[k] = ph * y[k - 1] + sig * np.sqrt(1 - ph * ph) * w[k]
+    np.testing.assert_allclose(x, y, atol=1e-12)
+    assert 0.8 < x[:, 0].std() < 1.2
+
+
+def test_benchmark_simulation_speed():
+    """Benchmark (prints figures, asserts nothing about time): 180 s at 100 Hz per context."""
+    import time
+
+    for context in CONTEXTS:
+        t0 = time.perf_counter()
+        w = simulate_walk(context, 180.0, 1)
+        dt = time.perf_counter() - t0
+        print(f"\nsimulate_walk({context!r}, 180 s, 100 Hz): {dt:.3f} s, {len(w.t_s) / dt:,.0f} samples/s")

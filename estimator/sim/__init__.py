@@ -11,6 +11,7 @@ up reads specific force (0, 0, +9.81) m/s^2; gyro bias = measured - true rate.
 """
 
 from .errors import SensorErrors
+from .motion import LABELS
 from .walk import CONTEXTS, SIM_VERSION, SimWalk, simulate_walk, truth_kinematics
 
-__all__ = ["simulate_walk", "CONTEXTS", "SimWalk", "SensorErrors", "SIM_VERSION", "truth_kinematics"]
+__all__ = ["simulate_walk", "CONTEXTS", "LABELS", "SimWalk", "SensorErrors", "SIM_VERSION", "truth_kinematics"]

@@ -423,12 +423,22 @@ class WalkMotion:
         def get(name, tt, ee, pp):
             return self.poses[name](tt, ee, pp)
 
-        for name in set(self.pose_names):
-            cache[name] = get(name, t, e, phi)
+        edges = [-np.inf] + [w for ab in self.windows for w in ab] + [np.inf]
+        need = {name: np.zeros(len(t), bool) for name in self.pose_names}
+        for i, name in enumerate(self.pose_names):  # each pose only where it is used
+            need[name] |= (t >= edges[2 * i]) & (t < edges[2 * i + 1])
+            if i > 0:
+                need[name] |= (t >= edges[2 * i - 1]) & (t < edges[2 * i])
+            if i + 1 < len(self.pose_names):
+                need[name] |= (t >= edges[2 * i + 1]) & (t < edges[2 * i + 2])
+        for name, m in need.items():
+            pn, cn = np.zeros((len(t), 3)), np.zeros((len(t), 3, 3))
+            if m.any():
+                pn[m], cn[m] = get(name, t[m], e[m], phi[m])
+            cache[name] = (pn, cn)
         p = np.empty((len(t), 3))
         c = np.empty((len(t), 3, 3))
         gain = np.empty(len(t))
-        edges = [-np.inf] + [w for ab in self.windows for w in ab] + [np.inf]
         for i, name in enumerate(self.pose_names):  # steady parts
             sel = (t >= edges[2 * i]) & (t < edges[2 * i + 1])
             p[sel], c[sel] = cache[name][0][sel], cache[name][1][sel]
@@ -575,7 +585,6 @@ class BenchMotion:
             face = str(rng.choice([f for f in _FACES if f != face]))
             p_rest, c_rest = self._rest_key(rng, face, table)
             t = add_move(t, put, p_rest, c_rest, 0.0, lift=0.05) + rest
-        t = max(t, self.static_start_s - final_pick)
         p_fin = keys_p[-1] + np.array([0.1, 0.0, -0.40])
         add_move(self.static_start_s - final_pick, final_pick, p_fin, c_final, 1.0, lift=0.05)
         self.keys_p = np.array(keys_p)

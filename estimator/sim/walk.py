@@ -155,18 +155,18 @@ def _gauss_markov(t: np.ndarray, sigma: np.ndarray, tau: np.ndarray, rng: np.ran
         phi = np.exp(-dt / tau[j])
         u = sigma[j] * np.sqrt(1.0 - phi * phi) * w[:, j]
         u[0] = sigma[j] * w[0, j]  # stationary start
-        # x_k = phi_k x_{k-1} + u_k, in blocks where the cumulative decay stays well-conditioned
+        # x_k = phi_k x_{k-1} + u_k  =>  x_k = A_k (x_s + sum_{j<=k} u_j / A_j) with A_k the product of
+        # phi over the block; blocks span ~5 tau so that 1 / A_j stays well conditioned.
         x_prev = 0.0
         block = max(1, int(5.0 * tau[j] / max(float(np.median(dt[1:])) if n > 1 else 1.0, 1e-9)))
         for s in range(0, n, block):
             ph = phi[s:s + block].copy()
-            ph[0] = phi[s] if s > 0 else 0.0
-            a = np.cumprod(ph)
-            a0 = np.cumprod(np.concatenate([[1.0], ph[1:]]))  # product of phi from s+1..k
-            x = a0 * (ph[0] * x_prev + np.cumsum(u[s:s + block] / a0))
+            if s == 0:
+                ph[0] = 0.0  # u[0] already is the stationary start
+            a = np.cumprod(np.concatenate([[1.0], ph[1:]]))
+            x = a * (ph[0] * x_prev + np.cumsum(u[s:s + block] / a))
             out[s:s + block, j] = x
             x_prev = x[-1]
-            del a
     return out
 
 
