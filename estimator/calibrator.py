@@ -46,12 +46,12 @@ class CalibratorConfig:
     """One configuration for every context (no per-context tuning). Units in the names."""
 
     latitude_deg: float = 45.0
-    epoch_s: float = 0.05
+    epoch_s: float = 0.1
     accel_coupling: str = "tight"            # "tight" (specific force) or "loose" (roll/pitch)
     use_mag: bool = True
     use_stride: bool = True                  # beyond the paper: stride displacement constraint
     use_zero_rate: bool = True               # beyond the paper: zero-rate update when lying still
-    learn_scale_factors: bool = True
+    learn_scale_factors: bool = False
     # priors (1 sigma)
     gyro_bias_sigma0_dps: float = 6.0        # biases of up to 10 deg/s are learnt without retuning
     accel_bias_sigma0_m_s2: float = 0.2
@@ -63,7 +63,7 @@ class CalibratorConfig:
     gyro_arw_dps_sqrt_hz: float = 0.02       # includes unmodelled errors (quantisation, timing)
     accel_vrw_m_s2_sqrt_hz: float = 0.02
     gyro_bias_tau_s: float = 3600.0
-    gyro_bias_rw_dps_sqrt_s: float = 0.002   # drift of the bias (temperature, instability)
+    gyro_bias_rw_dps_sqrt_s: float = 0.005   # drift of the bias (temperature, instability)
     accel_bias_tau_s: float = 3600.0
     accel_bias_rw_m_s2_sqrt_s: float = 0.001
     scale_tau_s: float = 36000.0
@@ -76,8 +76,8 @@ class CalibratorConfig:
     stride_periodicity_gain_m: float = 0.4
     pseudo_velocity_gain: float = 1.2
     accel_sigma_gain: float = 0.8
-    accel_when_walking: bool = True
-    mag_sigma_uT: float = 1.5
+    accel_when_walking: bool = False
+    mag_sigma_uT: float = 3.0
     # evaluation before publishing
     publish_sigma_dps: float = 0.05
     publish_nis_max: float = 3.0
@@ -274,8 +274,8 @@ class Calibrator:
             return dx is not None
 
         state = ms.state
-        every4 = self._epoch_counter % 4 == 0
-        every2 = self._epoch_counter % 2 == 0
+        every4 = self._epoch_counter % 2 == 0  # 5 Hz pseudo-observations
+        every2 = True  # 10 Hz accelerometer and magnetometer
         I3 = np.eye(3)
 
         # ---- level 1: windows (stride / anchor) ----------------------------------------
@@ -365,7 +365,7 @@ class Calibrator:
             if not self.mag_ready:
                 if every2:
                     self.mag_collector.add(t_end, mag_sample, C_at[2, :])
-                if self._epoch_counter % 20 == 0:
+                if self._epoch_counter % 10 == 0:
                     fit = self.mag_collector.fit()
                     if fit is not None:
                         self._init_mag(fit, mag_sample, C_at)
@@ -414,7 +414,8 @@ class Calibrator:
         sax, say, saz = (float(v) for v in self.sa)
         wie = self.w_ie_n
         g = self.g
-        q = self.q_nb
+        w, x, y, z = self.q_nb
+        sqrt, sin, cos = math.sqrt, math.sin, math.cos
         vN, vE, vD = self.v_n
         rN, rE, rD = self.r_n
         last_t = self._last_t
@@ -447,10 +448,16 @@ class Calibrator:
             ax = (row[4] - bax) / (1.0 + sax)
             ay = (row[5] - bay) / (1.0 + say)
             az = (row[6] - baz) / (1.0 + saz)
-            # attitude: body rotation, then the nav frame's rotation (earth rate)
-            q = quat_mul(q, quat_from_rotvec(gx * dt, gy * dt, gz * dt))
-            q = quat_mul(quat_from_rotvec(-wN * dt, -wE * dt, -wD * dt), q)
-            w, x, y, z = q
+            # attitude: q <- q (x) exp(omega dt) (inlined; the earth rate is applied once per epoch)
+            rx = gx * dt; ry = gy * dt; rz = gz * dt
+            th2 = rx * rx + ry * ry + rz * rz
+            if th2 < 1e-8:
+                qw = 1.0 - th2 / 8.0; k = 0.5 - th2 / 48.0
+            else:
+                th = sqrt(th2); qw = cos(0.5 * th); k = sin(0.5 * th) / th
+            qx = rx * k; qy = ry * k; qz = rz * k
+            w, x, y, z = (w * qw - x * qx - y * qy - z * qz, w * qx + x * qw + y * qz - z * qy,
+                          w * qy - x * qz + y * qw + z * qx, w * qz + x * qy - y * qx + z * qw)
             c00 = 1 - 2 * (y * y + z * z); c01 = 2 * (x * y - w * z); c02 = 2 * (x * z + w * y)
             c10 = 2 * (x * y + w * z); c11 = 1 - 2 * (x * x + z * z); c12 = 2 * (y * z - w * x)
             c20 = 2 * (x * z - w * y); c21 = 2 * (y * z + w * x); c22 = 1 - 2 * (x * x + y * y)
@@ -482,7 +489,11 @@ class Calibrator:
             vq[0] += vN * vN; vq[1] += vE * vE; vq[2] += vD * vD
             if row[7] == row[7]:  # a new magnetometer reading (not NaN)
                 mag_sample = np.array(row[7:10])
-                q_at_mag = q
+                q_at_mag = (w, x, y, z)
+        if T > 0.0:  # the navigation frame turns with the earth: q <- exp(-omega_ie T) (x) q
+            q = quat_mul(quat_from_rotvec(-wN * T, -wE * T, -wD * T), (w, x, y, z))
+        else:
+            q = (w, x, y, z)
         self.q_nb = quat_normalize(q)
         self.v_n = [vN, vE, vD]
         self.r_n = [rN, rE, rD]

@@ -71,11 +71,15 @@ class ErrorStateFilter:
             return None, UpdateRecord(t_s, name, tuple(z.tolist()), S_diag, nis, m, R_diag, False,
                                       f"gate: NIS {nis:.1f} > {limit:.1f}")
         K = np.linalg.solve(S, PHt.T).T  # P H^T S^-1 (S symmetric)
-        if self.consider.any():
+        if self.consider.any() and (self.P[self.consider, self.consider] > 0).any():
+            # Schmidt consider states: carried with their uncertainty, not corrected -> Joseph form
             K[self.consider, :] = 0.0
-        dx = K @ z
-        A = self._I - K @ H
-        P = A @ self.P @ A.T + K @ Rm @ K.T
+            dx = K @ z
+            A = self._I - K @ H
+            P = A @ self.P @ A.T + K @ Rm @ K.T
+        else:
+            dx = K @ z
+            P = self.P - K @ PHt.T  # optimal-gain form, P - K S K^T
         self.P = 0.5 * (P + P.T)
         return dx, UpdateRecord(t_s, name, tuple(z.tolist()), S_diag, nis, m, R_diag, True, reason_if_ok)
 
