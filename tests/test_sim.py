@@ -140,8 +140,8 @@ def reintegrate(w: SimWalk, t_end: float):
 # Tolerances: the integrator above, on this simulator at 100 Hz, stays below 0.001 deg and 1 cm
 # over 60 s in every context (measured: <= 3e-4 deg, <= 6 mm; dangling and pocket are the worst).
 # 3 cm still fails on real truth errors: leaving out the Coriolis term (2 omega_ie x v ~ 2e-4 m/s^2)
-# alone gives ~0.35 m after 60 s, and a 0.001 deg/s rate error gives ~0.05 deg... of attitude and
-# ~1 m of position via gravity.
+# alone gives ~0.35 m after 60 s (tested below), and a rate error of 0.001 deg/s integrates to
+# 0.06 deg of attitude, which tilts gravity into ~0.3 m of position error.
 ATT_TOL_DEG = 0.05
 POS_TOL_M = 0.03
 
