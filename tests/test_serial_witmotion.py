@@ -1,0 +1,223 @@
+"""WitMotion WT901: the pure decoder (values, resync, counted faults, fuzz) and the real pyserial
+source against the pty emulator (emu:witmotion)."""
+
+import math
+import os
+import tty
+
+import numpy as np
+import pytest
+
+from drivers.clock import VirtualClock
+from drivers.errors import DeviceError
+from drivers.feed import ArrayFeed
+from drivers.registry import open_source
+from drivers.serial import witmotion as wm
+from drivers.serial.source import WitMotionSource, open_serial_source
+from drivers.source import LinkStats
+
+G0 = 9.80665
+A_LSB = 16 * G0 / 32768
+W_LSB = 2000 / 32768 * math.pi / 180
+
+
+def cycle(acc_lsb, gyro_lsb, mag_lsb=(100, -200, 300), temp=2512):
+    return (wm.packet(0x51, [*acc_lsb, temp]) + wm.packet(0x52, [*gyro_lsb, 330])
+            + wm.packet(0x53, [1000, -2000, 3000, 0x2E]) + wm.packet(0x54, [*mag_lsb, temp]))
+
+
+def decode(data, **kw):
+    stats = LinkStats()
+    dec = wm.WitMotionDecoder(stats, period_s=0.01, mag_uT_per_lsb=0.058, **kw)
+    out = []
+    for k in range(0, len(data), 7):  # odd chunking: packets split across reads
+        out += dec.feed(data[k:k + 7], host_s=0.01 * (k // 44))
+    return out, stats, dec
+
+
+def test_decoder_scales_axes_and_mag_on_next_sample():
+    out, stats, dec = decode(cycle((2048, -4096, 1024), (1638, -3277, 16384)) * 3)
+    assert len(out) == 3 and stats.frames_ok == 12 and stats.bytes_discarded == 0
+    s = out[1]
+    assert s.accel_m_s2 == pytest.approx((2048 * A_LSB, -4096 * A_LSB, 1024 * A_LSB))
+    assert s.gyro_rad_s == pytest.approx((1638 * W_LSB, -3277 * W_LSB, 16384 * W_LSB))
+    assert s.temp_C == pytest.approx(25.12)
+    assert out[0].mag_uT is None  # the mag packet follows the gyro packet
+    assert s.mag_uT == pytest.approx((5.8, -11.6, 17.4))
+    assert dec.angle_deg == pytest.approx((1000 / 32768 * 180, -2000 / 32768 * 180, 3000 / 32768 * 180))
+
+
+def _good(n):
+    return [cycle((k, -k, 2000), (10 * k, 20, -30)) for k in range(n)]
+
+
+@pytest.mark.parametrize("fault", ["garbage", "bitflip", "truncated", "duplicated", "missing_checksum"])
+def test_resync_within_one_packet_and_counted(fault):
+    cycles = _good(6)
+    bad = bytearray(cycles[2])
+    if fault == "garbage":
+        stream = b"".join(cycles[:2]) + b"\x55\x52\x00\x55\x13garbage\x55" + b"".join(cycles[2:])
+    elif fault == "bitflip":
+        bad[11 + 4] ^= 0x10  # a bit of the gyro packet's payload: checksum fails
+        stream = b"".join(cycles[:2]) + bytes(bad) + b"".join(cycles[3:])
+    elif fault == "truncated":
+        stream = b"".join(cycles[:2]) + bytes(bad[:11 + 6]) + b"".join(cycles[3:])
+    elif fault == "duplicated":
+        stream = b"".join(cycles[:3]) + cycles[2][:22] + b"".join(cycles[3:])
+    else:  # the gyro packet loses its checksum byte
+        stream = b"".join(cycles[:2]) + bytes(bad[:21] + bad[22:]) + b"".join(cycles[3:])
+    out, stats, _ = decode(stream)
+    gx = [round(s.gyro_rad_s[0] / W_LSB) for s in out]
+    if fault == "garbage":
+        assert gx == [0, 10, 20, 30, 40, 50]
+        assert stats.bytes_discarded == 13 and stats.dropped_samples == 0
+    elif fault == "duplicated":
+        assert gx == [0, 10, 20, 20, 30, 40, 50]  # a repeated packet pair is a valid pair
+    else:
+        # the damaged cycle's sample is lost and counted; the very next packet decodes again
+        assert gx == [0, 10, 30, 40, 50]
+        assert stats.dropped_samples == 1
+        assert out[2].dropped_before == 1
+        assert stats.bytes_discarded >= 6
+        if fault in ("bitflip", "missing_checksum"):
+            assert stats.crc_errors >= 1
+
+
+def test_checksum_accounting_identity():
+    data = b"".join(_good(50))
+    out, stats, dec = decode(b"\x00\x55" + data[:-3])
+    assert stats.frames_ok * 11 + stats.bytes_discarded + len(dec._buf) == len(data) - 1
+
+
+def test_fuzz_one_million_packets():
+    """10^6 random and mutated packets in big byte strings: nothing raises, every byte is accounted."""
+    rng = np.random.default_rng(7)
+    n_packets, per_chunk = 1_000_000, 100_000
+    stats = LinkStats()
+    dec = wm.WitMotionDecoder(stats, period_s=0.005, mag_uT_per_lsb=0.058)
+    total = 0
+    last_t = -math.inf
+    for c in range(n_packets // per_chunk):
+        words = rng.integers(-32768, 32768, (per_chunk, 4)).astype("<i2")
+        pk = np.zeros((per_chunk, 11), np.uint8)
+        pk[:, 0] = 0x55
+        pk[:, 1] = rng.choice([0x51, 0x52, 0x53, 0x54, 0x50, 0x59], per_chunk)
+        pk[:, 2:10] = words.view(np.uint8).reshape(per_chunk, 8)
+        pk[:, 10] = pk[:, :10].sum(axis=1, dtype=np.uint32) & 0xFF
+        kind = rng.integers(0, 10, per_chunk)
+        flip = kind == 1
+        pk[flip, rng.integers(0, 11, int(flip.sum()))] ^= np.uint8(0x04)
+        rnd = kind == 2
+        pk[rnd] = rng.integers(0, 256, (int(rnd.sum()), 11), dtype=np.uint8)
+        rows = [bytes(r) for r in pk]
+        parts = []
+        for r, k in zip(rows, kind):
+            if k == 3:
+                parts.append(r[:int(rng.integers(1, 11))])  # truncated
+            elif k == 4:
+                parts.append(r + r)  # duplicated
+            elif k == 5:
+                parts.append(r[:10])  # checksum byte missing
+            else:
+                parts.append(r)
+        blob = b"".join(parts)
+        total += len(blob)
+        for k in range(0, len(blob), 65536):
+            for s in dec.feed(blob[k:k + 65536], host_s=c + k / len(blob)):
+                assert s.t_s > last_t
+                last_t = s.t_s
+    assert stats.frames_ok * 11 + stats.bytes_discarded + len(dec._buf) == total
+    assert stats.crc_errors > 50_000 and stats.frames_ok > 600_000 and stats.samples > 50_000
+
+
+# -- the source over a pty, against the emulator -----------------------------------------------------
+
+def feed_const(gyro, accel, mag=(21.0, -7.5, 40.2), duration_s=60.0, temp=31.5):
+    t = np.arange(0.0, duration_s, 0.01)
+    ones = np.ones((len(t), 1))
+    return ArrayFeed(t, ones * gyro, ones * accel, ones * mag, np.full(len(t), temp))
+
+
+def read_n(src, n):
+    out = []
+    for _ in range(2000):
+        out += src.read(0.1)
+        if len(out) >= n:
+            return out
+    raise AssertionError(f"only {len(out)} samples")
+
+
+def test_emulated_witmotion_end_to_end_values_axes_rate():
+    gyro, accel = (0.4, -0.9, 1.3), (1.2, -3.4, G0)
+    src = open_source("emu:witmotion", feed=feed_const(gyro, accel), clock=VirtualClock())
+    src.open()
+    try:
+        samples = read_n(src, 200)
+        emu = src.emulator
+        assert emu.commands[:2] == [(0x69, wm.KEY_UNLOCK), (0x03, wm.RATE_CODES[100])]
+        assert emu.rate_hz == 100 and src.info.extra["magtype"] == 4
+        for s in samples:
+            assert np.all(np.abs(np.array(s.gyro_rad_s) - gyro) <= W_LSB)
+            assert np.all(np.abs(np.array(s.accel_m_s2) - accel) <= A_LSB)
+            assert s.temp_C == pytest.approx(31.5, abs=0.01)
+        mags = [s.mag_uT for s in samples if s.mag_uT is not None]
+        assert len(mags) >= len(samples) - 1
+        assert np.allclose(mags[-1], (21.0, -7.5, 40.2), atol=0.058)
+        t = np.array([s.t_s for s in samples])
+        assert np.all(np.diff(t) > 0)
+        assert np.median(np.diff(t)) == pytest.approx(0.01, rel=0.05)
+        assert src.stats.dropped_samples == 0 and src.stats.crc_errors == 0
+    finally:
+        src.close()
+
+
+def test_baud_rate_mismatch_is_a_one_line_device_error():
+    src = open_source("emu:witmotion", feed=feed_const((0, 0, 0), (0, 0, G0)), clock=VirtualClock(),
+                      host_baud=9600)
+    with pytest.raises(DeviceError) as err:
+        src.open()
+    msg = str(err.value)
+    assert "no WitMotion packet" in msg and "9600 baud" in msg and "/dev/pts/" in src.emulator.port
+    assert "\n" not in msg
+
+
+def test_silent_port_is_a_device_error_naming_the_port():
+    master, slave = os.openpty()
+    tty.setraw(slave)
+    port = os.ttyname(slave)
+    try:
+        src = open_serial_source(f"serial:{port}?protocol=witmotion")  # real time: nothing moves a virtual clock here
+        src.first_packet_timeout_s = 0.3
+        with pytest.raises(DeviceError, match=f"serial:{port}.*no WitMotion packet"):
+            src.open()
+    finally:
+        os.close(master)
+        os.close(slave)
+
+
+def test_unplug_raises_device_error_naming_the_port():
+    src = open_source("emu:witmotion", feed=feed_const((0, 0, 0), (0, 0, G0)), clock=VirtualClock())
+    src.open()
+    read_n(src, 10)
+    port = src.emulator.port
+    src.emulator.unplug()
+    with pytest.raises(DeviceError, match=f"{port}.*unplugged"):
+        for _ in range(50):
+            src.read(0.05)
+    src.close()
+
+
+def test_missing_port_is_a_device_error():
+    with pytest.raises(DeviceError, match="/dev/ttyNOPE0 at 115200 baud"):
+        open_serial_source("serial:/dev/ttyNOPE0?protocol=witmotion").open()
+
+
+def test_protocol_dispatch():
+    src = open_serial_source("serial:/dev/ttyUSB9?protocol=witmotion&baud=9600&rate=50")
+    assert isinstance(src, WitMotionSource) and src.baud == 9600 and src.rate_hz == 50
+    from drivers.serial.bridge import BridgeSource
+    assert isinstance(open_serial_source("serial:/dev/ttyACM9"), BridgeSource)
+    with pytest.raises(DeviceError, match="protocol='nmea' unknown"):
+        open_serial_source("serial:/dev/ttyUSB9?protocol=nmea")
+    with pytest.raises(DeviceError, match="rate=33 Hz not supported"):
+        open_serial_source("serial:/dev/ttyUSB9?protocol=witmotion&rate=33")
