@@ -180,12 +180,14 @@ class Calibrator:
     def _initialize(self, data: np.ndarray) -> None:
         cfg = self.cfg
         t = data[:, 0]
-        dts = np.diff(t)
+        # only the first 0.25 s decide the alignment and the nominal rate, so the result does not
+        # depend on how the input was chunked
+        head = int(np.searchsorted(t, t[0] + 0.25, side="right"))
+        dts = np.diff(t[: max(head, 2)])
         dts = dts[dts > 0]
         self._nominal_dt = float(np.median(dts)) if dts.size else 0.01
         rate = 1.0 / self._nominal_dt
-        k = max(1, int(0.25 * rate))
-        f0 = data[:k, 4:7].mean(axis=0)
+        f0 = data[: max(1, head), 4:7].mean(axis=0)
         C_nb = level_only(f0)
         self.q_nb = dcm_to_quat(C_nb)
         self.v_n = [0.0, 0.0, 0.0]

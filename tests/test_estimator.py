@@ -1,0 +1,214 @@
+"""Estimator unit tests: mechanization, filter algebra, determinism, motion detection, accuracy."""
+
+import math
+
+import numpy as np
+import pytest
+
+from estimator.calibrator import Calibrator, CalibratorConfig, run_calibrator
+from estimator.eskf import ErrorStateFilter
+from estimator.layout import LAYOUT, N_STATES, SL
+from estimator.rotation import dcm_to_quat, quat_from_rotvec, quat_mul, quat_to_dcm, skew
+
+DEG = math.pi / 180.0
+
+
+def static_arrays(duration_s=20.0, rate_hz=100.0, bias_rad_s=(0.0, 0.0, 0.0), g=9.80619):
+    n = int(duration_s * rate_hz)
+    t = np.arange(n) / rate_hz
+    gyro = np.tile(np.asarray(bias_rad_s, float), (n, 1))
+    accel = np.tile([0.0, 0.0, g], (n, 1))  # lying flat, screen up
+    return t, gyro, accel
+
+
+def test_layout_table_is_contiguous_and_unique():
+    end = 0
+    for b in LAYOUT:
+        assert b.start == end
+        end += b.size
+    assert end == N_STATES
+    assert SL.gyro_bias == slice(9, 12)
+
+
+def test_quaternion_dcm_round_trip():
+    q = quat_mul(quat_from_rotvec(0.3, -0.2, 1.1), quat_from_rotvec(-0.5, 0.4, 0.1))
+    q2 = dcm_to_quat(quat_to_dcm(q))
+    assert np.allclose(q, q2, atol=1e-12)
+    C = quat_to_dcm(q)
+    assert np.allclose(C @ C.T, np.eye(3), atol=1e-12)
+
+
+def test_static_mechanization_drift_follows_the_bias():
+    # A 0.1 deg/s bias about body x on a level device tilts it by 0.1 deg/s * t; with every
+    # constraint off, the velocity error grows as g * tilt * t^2 / 2 (eq. 4).
+    cfg = CalibratorConfig(use_mag=False, use_stride=False, use_zero_rate=False)
+    cal = Calibrator(cfg)
+    lat = 45.0 * DEG
+    w_ie_b = 7.292115e-5 * np.array([math.cos(lat), 0.0, math.sin(lat)])  # earth rate seen by a level gyro (x north)
+    t, gyro, accel = static_arrays(10.0, bias_rad_s=np.array([0.1 * DEG, 0.0, 0.0]) + w_ie_b)
+    cal._initialize(np.column_stack([t, gyro, accel, np.full((len(t), 3), np.nan)]))
+    blk = np.column_stack([t, gyro, accel, np.full((len(t), 3), np.nan)])[1:]
+    cal._mechanize(blk)
+    tilt = 0.1 * DEG * (t[-1] - t[0])
+    C = quat_to_dcm(cal.q_nb)
+    # body x stays horizontal; the tilt shows in the third row of C_nb
+    assert abs(abs(math.asin(C[2, 1])) - tilt) < 0.01 * tilt
+    v_expected = 0.5 * 9.806 * tilt * (t[-1] - t[0])  # m/s, horizontal
+    v_h = math.hypot(cal.v_n[0], cal.v_n[1])
+    assert v_h == pytest.approx(v_expected, rel=0.05)  # first-order Euler velocity steps on a 10 s run
+    # vertical: only the second-order loss g (1 - cos tilt) ~ g tilt^2 / 2, i.e. ~5 mm/s here
+    assert abs(cal.v_n[2]) < 0.01
+
+
+def test_joseph_update_matches_filterpy():
+    from filterpy.kalman import KalmanFilter
+
+    rng = np.random.default_rng(3)
+    A = rng.normal(size=(N_STATES, N_STATES))
+    P0 = A @ A.T + N_STATES * np.eye(N_STATES)
+    H = rng.normal(size=(3, N_STATES))
+    R = np.diag([0.5, 0.7, 0.9])
+    z = rng.normal(size=3)
+    ours = ErrorStateFilter(P0)
+    ours.consider[:] = False
+    dx, rec = ours.update(0.0, "test", z, H, R, gate=False)
+    kf = KalmanFilter(dim_x=N_STATES, dim_z=3)
+    kf.x = np.zeros((N_STATES, 1))
+    kf.P = P0.copy()
+    kf.update(z.reshape(-1, 1), R=R, H=H)
+    assert np.allclose(dx, kf.x.ravel(), rtol=1e-9, atol=1e-12)
+    assert np.allclose(ours.P, kf.P, rtol=1e-9, atol=1e-10)
+    assert rec.nis == pytest.approx(float(z @ np.linalg.solve(H @ P0 @ H.T + R, z)))
+
+
+def test_consider_states_are_not_corrected_but_keep_uncertainty():
+    P0 = np.eye(N_STATES)
+    kf = ErrorStateFilter(P0)
+    kf.consider[SL.gyro_scale] = True
+    H = np.zeros((1, N_STATES))
+    H[0, SL.gyro_scale.start] = 1.0
+    H[0, SL.gyro_bias.start] = 1.0
+    dx, _ = kf.update(0.0, "t", np.array([1.0]), H, np.array([1.0]), gate=False)
+    assert dx[SL.gyro_scale.start] == 0.0 and dx[SL.gyro_bias.start] != 0.0
+    assert kf.P[SL.gyro_scale.start, SL.gyro_scale.start] == pytest.approx(1.0)
+
+
+def test_gate_rejects_outliers_with_a_reason():
+    kf = ErrorStateFilter(np.eye(N_STATES) * 1e-4)
+    H = np.zeros((3, N_STATES))
+    H[:, SL.vel] = np.eye(3)
+    dx, rec = kf.update(1.0, "pseudo_velocity", np.array([5.0, 0, 0]), H, np.full(3, 0.01))
+    assert dx is None and not rec.accepted and rec.reason.startswith("gate")
+
+
+def _numeric_jacobian(f, x0, eps=1e-6):
+    y0 = f(x0)
+    J = np.zeros((y0.size, x0.size))
+    for i in range(x0.size):
+        dx = np.zeros_like(x0)
+        dx[i] = eps
+        J[:, i] = (f(x0 + dx) - f(x0 - dx)) / (2 * eps)
+    return J
+
+
+def test_accel_and_mag_measurement_jacobians_match_finite_differences():
+    q = quat_from_rotvec(0.4, -0.3, 0.9)
+    C_nb = quat_to_dcm(q)
+    g_n = np.array([0.0, 0.0, 9.8])
+    m_n = np.array([20.0, 0.0, 45.0])
+    h = np.array([30.0, -10.0, 5.0])
+
+    def true_C(psi):  # C_nb_true = exp(psi) C_nb_est (nav side)
+        return quat_to_dcm(quat_mul(quat_from_rotvec(*psi), q))
+
+    # specific force of a device at rest: f_b = -C_bn g_n; d f / d psi = -C^T [g x]
+    J = _numeric_jacobian(lambda psi: -true_C(psi).T @ g_n, np.zeros(3))
+    assert np.allclose(J, -C_nb.T @ skew(g_n), atol=1e-6)
+    # magnetometer m_b = C_bn m_n + h; d m / d psi = C^T [m_n x]
+    J = _numeric_jacobian(lambda psi: true_C(psi).T @ m_n + h, np.zeros(3))
+    assert np.allclose(J, C_nb.T @ skew(m_n), atol=1e-5)
+
+
+def test_covariance_stays_symmetric_positive_definite_and_replay_is_deterministic():
+    from estimator.sim import simulate_walk
+
+    w = simulate_walk("pocket", 40.0, 5)
+    cfg = CalibratorConfig()
+    a = run_calibrator(w.t_s, w.gyro_rad_s, w.accel_m_s2, w.mag_uT, cfg, chunk=777)
+    cal = Calibrator(cfg)
+    b = []
+    for i in range(0, len(w.t_s), 131):
+        sl = slice(i, i + 131)
+        b.extend(cal.push(w.t_s[sl], w.gyro_rad_s[sl], w.accel_m_s2[sl], w.mag_uT[sl]))
+    b.extend(cal.finish())
+    assert [s.gyro_bias_rad_s for s in a] == [s.gyro_bias_rad_s for s in b]  # bit for bit
+    P = cal.kf.P
+    assert np.allclose(P, P.T)
+    assert np.linalg.eigvalsh(P).min() > -1e-12
+
+
+def test_static_device_learns_a_large_bias_with_zero_rate_updates():
+    bias = np.array([8.0, -6.0, 9.0]) * DEG  # up to 10 deg/s without retuning
+    t, gyro, accel = static_arrays(20.0, bias_rad_s=bias)
+    rng = np.random.default_rng(1)
+    gyro = gyro + rng.normal(0, 0.05 * DEG, gyro.shape)
+    accel = accel + rng.normal(0, 0.01, accel.shape)
+    out = run_calibrator(t, gyro, accel, None, CalibratorConfig(use_mag=False))
+    assert out[-1].motion == "static"
+    err = (np.array(out[-1].gyro_bias_rad_s) - bias) / DEG
+    assert np.all(np.abs(err) < 0.02)
+    assert all(out[-1].published)
+
+
+def test_motion_detector_labels_simulated_contexts():
+    from estimator.sim import simulate_walk
+
+    for ctx in ("hold", "dangling"):
+        w = simulate_walk(ctx, 60.0, 2, final_static_s=15.0)
+        out = run_calibrator(w.t_s, w.gyro_rad_s, w.accel_m_s2, w.mag_uT)
+        t = np.array([o.t_s for o in out])
+        lab = w.label[np.clip(np.searchsorted(w.t_s, t) - 1, 0, len(w.t_s) - 1)]
+        mot = np.array([o.motion for o in out])
+        walking = lab == "walking"
+        still = np.isin(lab, ["static", "quasi_static"]) & (t > t[0] + 3.0)
+        assert np.mean(mot[walking] == "walking") > 0.7, ctx
+        assert np.mean(np.isin(mot[still], ["static", "quasi_static"])) > 0.8, ctx
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("ctx,seed", [("hold", 11), ("backpack", 12)])
+def test_bias_converges_while_walking_on_the_simulator(ctx, seed):
+    """Seeded 90 s walk with +3/-3/+3 deg/s injected: within 0.2 deg/s before the final rest.
+    Margin: the benchmark reaches 0.02-0.1 deg/s on these contexts; 0.2 is the convergence band."""
+    from estimator.sim import simulate_walk
+
+    w = simulate_walk(ctx, 90.0, seed)
+    inj = np.array([3.0, -3.0, 3.0]) * DEG
+    out = run_calibrator(w.t_s, w.gyro_rad_s + inj, w.accel_m_s2, w.mag_uT)
+    t = np.array([o.t_s for o in out])
+    b = np.array([o.gyro_bias_rad_s for o in out])
+    truth = np.column_stack([np.interp(t, w.t_s, w.gyro_bias_rad_s[:, i]) for i in range(3)]) + inj
+    m = (t > 30.0) & (t < w.static_start_s)
+    err = np.abs(b[m] - truth[m]) / DEG
+    assert err.max() < 0.2
+
+
+@pytest.mark.slow
+def test_real_tyrex_walk_from_zero_bias():
+    """Real Nexus 5 walk (raw gyro, ~4.2 deg/s z bias, raw magnetometer): from zero initial bias the
+    last-60-s RMS against the static reference is within 0.35 deg/s per axis on this walk
+    (measured 0.07-0.21; the reference itself is uncertain by +-0.15 deg/s)."""
+    from pathlib import Path
+
+    from app.io import load_recording
+
+    path = Path(__file__).resolve().parents[2] / "shared/data/real/tyrex-attitude-smartphones/android/Thibaud_Nexus5_NoDist_Phoning"
+    if not path.exists():
+        pytest.skip(f"shared data not found at {path}")
+    rec = load_recording(path)
+    out = run_calibrator(rec.t_s, rec.gyro_rad_s, rec.accel_m_s2, rec.mag_uT)
+    ref = np.array([0.696, 0.030, 4.211])
+    t = np.array([o.t_s for o in out])
+    b = np.array([o.gyro_bias_rad_s for o in out]) / DEG
+    rms = np.sqrt(np.mean((b[t > t[-1] - 60] - ref) ** 2, axis=0))
+    assert np.all(rms < 0.35), rms
