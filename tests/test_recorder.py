@@ -1,0 +1,143 @@
+"""Recorder: MCAP round trip (bit-identical replay), crash tolerance (SIGKILL, cut files), recovery,
+write failures that never stop the calibration."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from app.io import load_recording
+from app.io.gyrocal_csv import write_gyrocal_csv
+from app.recorder import (CHUNK_SIZE, McapRecorder, default_recording_path, read_recording_mcap,
+                          recover_mcap, write_recording_mcap)
+from app.replay import replay_recording
+from drivers.errors import InputFormatError, RecordingError
+from drivers.sample import ImuSample
+from estimator.sim import simulate_walk
+
+ROOT = Path(__file__).resolve().parents[1]
+PY = sys.executable
+
+
+@pytest.fixture(scope="module")
+def walk_csv(tmp_path_factory):
+    w = simulate_walk("mixed", 40.0, 7, rate_hz=100.0)
+    p = tmp_path_factory.mktemp("rec") / "walk.csv"
+    write_gyrocal_csv(p, *w.to_feed_arrays(), meta=w.meta())
+    return p
+
+
+def test_csv_to_mcap_replay_is_bit_identical(walk_csv, tmp_path):
+    rec_csv = load_recording(walk_csv)
+    mc = write_recording_mcap(tmp_path / "walk.mcap", rec_csv)
+    rec_mc = read_recording_mcap(mc)
+    assert rec_mc.meta["truncated"] is None
+    assert np.array_equal(rec_csv.t_s, rec_mc.t_s)
+    assert np.array_equal(rec_csv.gyro_rad_s, rec_mc.gyro_rad_s)
+    assert np.array_equal(np.isnan(rec_csv.mag_uT), np.isnan(rec_mc.mag_uT))
+    a = replay_recording(rec_csv, inject_gyro_bias_dps=(0.5, -0.3, 0.2), progress=False)
+    b = replay_recording(rec_mc, inject_gyro_bias_dps=(0.5, -0.3, 0.2), progress=False)
+    assert a.t_s.size > 10 * 35
+    for name in ("t_s", "bias_rad_s", "sigma_rad_s", "scale", "published", "published_bias_rad_s"):
+        x, y = getattr(a, name), getattr(b, name)
+        assert x.shape == y.shape and x.tobytes() == y.tobytes(), name
+    assert a.motion == b.motion and a.active == b.active
+
+
+def test_cut_file_reads_every_whole_chunk_and_recovers(walk_csv, tmp_path):
+    full = write_recording_mcap(tmp_path / "full.mcap", load_recording(walk_csv))
+    data = full.read_bytes()
+    n_full = len(read_recording_mcap(full))
+    prev = 0
+    for frac in (0.3, 0.6, 0.9):
+        cut = tmp_path / f"cut{frac}.mcap"
+        cut.write_bytes(data[: int(len(data) * frac)])
+        rec = read_recording_mcap(cut)
+        assert rec.meta["truncated"] is not None
+        assert prev < len(rec) < n_full
+        # the loss is at most about one chunk of samples (32 KiB / 108-byte messages + framing)
+        assert len(rec) > frac * n_full - 2 * CHUNK_SIZE / 100
+        prev = len(rec)
+        out = tmp_path / f"cut{frac}.fixed.mcap"
+        counts = recover_mcap(cut, out)
+        fixed = read_recording_mcap(out)
+        assert fixed.meta["truncated"] is None and len(fixed) == len(rec)
+        assert np.array_equal(fixed.gyro_rad_s, rec.gyro_rad_s)
+        from mcap.reader import make_reader
+
+        with open(out, "rb") as f:
+            stats = make_reader(f).get_summary().statistics
+        assert stats.message_count == counts["messages"] >= len(rec)
+
+
+def test_bad_files_give_one_line_errors(tmp_path):
+    p = tmp_path / "not.mcap"
+    p.write_text("t,gx\n1,2\n")
+    with pytest.raises(InputFormatError) as e:
+        read_recording_mcap(p)
+    assert str(p) in str(e.value) and "\n" not in str(e.value)
+    with pytest.raises(InputFormatError, match="cannot open"):
+        read_recording_mcap(tmp_path / "missing.mcap")
+    # a header only (cut before the first chunk)
+    r = McapRecorder(tmp_path / "empty.mcap")
+    r.stop()
+    head = (tmp_path / "empty.mcap").read_bytes()[:200]
+    (tmp_path / "head.mcap").write_bytes(head)
+    with pytest.raises(InputFormatError, match="head.mcap"):
+        read_recording_mcap(tmp_path / "head.mcap")
+
+
+def test_write_failure_is_kept_not_raised(tmp_path):
+    if not os.path.exists("/dev/full"):
+        pytest.skip("no /dev/full on this system")
+    r = McapRecorder("/dev/full")
+    s = ImuSample(0.0, (0.0, 0.0, 0.0), (0.0, 0.0, 9.8))
+    for k in range(2000):
+        r.on_samples([ImuSample(k * 0.005, s.gyro_rad_s, s.accel_m_s2)])
+    r.stop()
+    assert isinstance(r.error, RecordingError) and "/dev/full" in str(r.error)
+    blocked = tmp_path / "file"
+    blocked.write_text("x")
+    with pytest.raises(RecordingError, match="cannot create"):
+        McapRecorder(blocked / "sub" / "r.mcap")
+
+
+def test_default_path_names_date_device_context():
+    import datetime as dt
+
+    p = default_recording_path("emu:bridge", "mixed", now=dt.datetime(2026, 1, 2, 3, 4, 5))
+    assert p == Path("recordings/20260102-030405_emu-bridge_mixed.mcap")
+
+
+def test_sigkill_record_then_recover(tmp_path):
+    out = tmp_path / "killed.mcap"
+    proc = subprocess.Popen([PY, "-m", "app.cli", "record", "--device", "emu:bridge", "--out", str(out),
+                             "--duration", "60"], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+    try:
+        line = proc.stdout.readline()
+        assert line.startswith("record:"), line + proc.stderr.read()
+        time.sleep(8.0)
+    finally:
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(timeout=10)
+    rec = read_recording_mcap(out)
+    assert rec.meta["truncated"] is not None
+    assert rec.duration_s >= 7.0, rec.duration_s
+    assert rec.meta["device"]["chip"] == "MPU-6050"
+    fixed = tmp_path / "killed.recovered.mcap"
+    r = subprocess.run([PY, "-m", "app.cli", "recover", str(out)], cwd=ROOT, capture_output=True, text=True,
+                       timeout=60)
+    assert r.returncode == 0, r.stderr
+    assert fixed.exists() and "samples" in r.stdout
+    again = read_recording_mcap(fixed)
+    assert again.meta["truncated"] is None and len(again) == len(rec)
+    res = replay_recording(again, progress=False)
+    assert res.t_s.size >= 10 * 6
