@@ -1,0 +1,99 @@
+"""make bench: accuracy and speed tables (printed; targets live here, not in timing assertions).
+
+    python -m benchmarks [--quick]
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .accuracy import SIM_CONTEXTS, print_sim_table, sim_table
+
+DEG = math.pi / 180.0
+SHARED = Path(__file__).resolve().parents[2] / "shared" / "data" / "real"
+TYREX = SHARED / "tyrex-attitude-smartphones" / "android"
+TYREX_REF_DPS = np.array([0.696, 0.030, 4.211])  # SOURCE.md: mean of the two static recordings
+TYREX_ANDROID_DPS = np.array([0.487, -0.228, 3.945])
+
+
+def tyrex_table() -> None:
+    from app.io import load_recording
+    from estimator.calibrator import run_calibrator
+
+    if not TYREX.exists():
+        print(f"(Tyrex data not found at {TYREX})")
+        return
+    print("\nReal Tyrex Nexus 5 walks, from zero bias: RMS over the last 60 s vs the static reference (deg/s)")
+    print(f"{'walk':12s} | {'gyrocal x':>9s}{'y':>7s}{'z':>7s} | {'android x':>9s}{'y':>7s}{'z':>7s} | samples/s")
+    andr = np.abs(TYREX_ANDROID_DPS - TYREX_REF_DPS)
+    for name in ("Texting", "Phoning", "Swinging", "FrontPocket", "BackPocket"):
+        rec = load_recording(TYREX / f"Thibaud_Nexus5_NoDist_{name}")
+        t0 = time.perf_counter()
+        out = run_calibrator(rec.t_s, rec.gyro_rad_s, rec.accel_m_s2, rec.mag_uT)
+        sps = len(rec) / (time.perf_counter() - t0)
+        t = np.array([o.t_s for o in out])
+        b = np.array([o.gyro_bias_rad_s for o in out]) / DEG
+        rms = np.sqrt(np.mean((b[t > t[-1] - 60] - TYREX_REF_DPS) ** 2, axis=0))
+        print(f"{name:12s} | {rms[0]:9.3f}{rms[1]:7.3f}{rms[2]:7.3f} | {andr[0]:9.3f}{andr[1]:7.3f}{andr[2]:7.3f} | {sps:9.0f}")
+
+
+def speed_table() -> None:
+    from estimator.calibrator import run_calibrator
+    from estimator.sim import simulate_walk
+
+    w = simulate_walk("mixed", 600.0, 7)
+    t0, c0 = time.perf_counter(), time.process_time()
+    run_calibrator(w.t_s, w.gyro_rad_s, w.accel_m_s2, w.mag_uT)
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    n = len(w.t_s)
+    print(f"\nSpeed: 600 s mixed walk at 100 Hz ({n} samples) through the full filter: "
+          f"{n / wall:.0f} samples/s wall ({600 / wall:.0f}x real time), {n / cpu:.0f} samples/s CPU "
+          f"(target >= 20000, i.e. 200x)")
+
+
+def decoder_table() -> None:
+    print("\nDecoders (samples/s, target >= 50000)")
+    for mod in ("drivers.i2c.bench", "drivers.hid.bench", "drivers.serial.bench", "firmware_bridge.bench"):
+        try:
+            m = importlib.import_module(mod)
+        except ImportError as err:
+            print(f"  {mod}: not available ({err})")
+            continue
+        fn = getattr(m, "bench_decoders", None) or getattr(m, "bench_decoder", None)
+        if fn is None:
+            continue
+        res = fn()
+        items = res.items() if isinstance(res, dict) else [(mod, res)]
+        for k, v in items:
+            if isinstance(v, (int, float)):
+                print(f"  {mod.split('.')[1]:16s} {k:22s} {v:12.0f}")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(prog="python -m benchmarks")
+    ap.add_argument("--quick", action="store_true", help="one seed, 120 s walks")
+    args = ap.parse_args()
+    seeds = (1,) if args.quick else (1, 2)
+    dur = 120.0 if args.quick else 180.0
+    print(f"Simulator: {len(SIM_CONTEXTS)} contexts x {len(seeds)} seeds, {dur:.0f} s walks, +3/-3/+3 deg/s "
+          "injected, scored up to the final static period (convergence band 0.2 deg/s; times in s, RMS in deg/s)")
+    rows = sim_table(seeds=seeds, duration_s=dur)
+    print_sim_table(rows)
+    conv = np.array([[r.axes[a]["conv_time_s"] for a in "xyz"] for r in rows])
+    rms = np.array([[r.axes[a]["rms_after_conv"] for a in "xyz"] for r in rows])
+    nconv = int(np.isnan(conv).sum())
+    print(f"worst convergence {np.nanmax(conv):.1f} s (target <= 60), {nconv} axis(es) not converged; "
+          f"worst RMS {np.nanmax(rms):.3f} deg/s (target <= 0.10), mean {np.nanmean(rms):.3f}")
+    tyrex_table()
+    speed_table()
+    decoder_table()
+
+
+if __name__ == "__main__":
+    main()
