@@ -36,6 +36,7 @@ IMU_BATCH_HEAD = struct.Struct("<BBH")  # n, content flags, period_us
 MAX_BATCH = (MAX_PAYLOAD_BYTES - IMU_BATCH_HEAD.size) // 20  # 24 samples with mag and temperature
 
 _U32 = 1 << 32
+_HOST_RESOLVES_NS = 2_000_000_000_000  # 2000 s of host silence (< 2^31 us): count wraps by host time
 _CRC = struct.Struct("<I")
 
 
@@ -439,27 +440,40 @@ class DeviceClock:
         self._last_raw: int | None = None
         self._base = 0  # extended = base + raw
         self._last_ext = -1
+        self._last_host_ns: int | None = None
         self._window = window
         self._bins: list[tuple[int, float]] = []  # (bin index, min offset us)
         self._fit: tuple[float, float, float] | None = None  # (t_ref, offset at t_ref, slope)
         self.wraps = 0
         self.latency_us: float | None = None
 
-    def extend(self, raw_us: int) -> int:
-        """Extended (64-bit) time of a device timestamp; backward steps return a time < the last."""
+    def extend(self, raw_us: int, t_host_ns: int | None = None) -> int:
+        """Extended (64-bit) time of a device timestamp; backward steps return a time < the last.
+
+        With host receive times, a silence longer than half the wrap period (host asleep, cable
+        pulled for an hour) is resolved by the host clock: the number of wraps is the one that
+        puts the device time closest to the host's elapsed time.
+        """
         if self._last_raw is None:
             self._last_raw = raw_us
             self._last_ext = self._base + raw_us
+            self._last_host_ns = t_host_ns
             return self._last_ext
         delta = (raw_us - self._last_raw) % _U32
-        if delta >= 1 << 31:  # backwards (stale frame): do not move the clock
+        last_host = self._last_host_ns
+        if t_host_ns is not None and last_host is not None and t_host_ns - last_host > _HOST_RESOLVES_NS:
+            elapsed_us = (t_host_ns - last_host) / 1000.0
+            k = round((elapsed_us - delta) / _U32)
+            delta += max(k, 0) * _U32
+        elif delta >= 1 << 31:  # backwards (stale frame): do not move the clock
             return self._last_ext - (_U32 - delta)
-        if raw_us < self._last_raw:
-            self._base += _U32
-            self.wraps += 1
+        ext = self._last_ext + delta
+        self.wraps += (self._last_raw + delta) // _U32
+        self._base = ext - raw_us
         self._last_raw = raw_us
-        self._last_ext = self._base + raw_us
-        return self._last_ext
+        self._last_ext = ext
+        self._last_host_ns = t_host_ns
+        return ext
 
     def reboot(self) -> None:
         """The device restarted its counter: the next timestamp continues after the last one."""
@@ -618,7 +632,7 @@ class FrameDecoder:
             self._next_sample_us = None
         self._old_in_row = 0
         self._last_seq = frame.seq
-        frame.time_us = self.clock.extend(frame.device_time_us)
+        frame.time_us = self.clock.extend(frame.device_time_us, frame.t_host_ns)
         if frame.msg_type == MsgType.IMU_BATCH:
             batch: ImuBatch = frame.message
             expected = self._next_sample_us

@@ -198,14 +198,12 @@ class VirtualBoardSource(BridgeSource):
     def __init__(self, board: VirtualBoard, baud: int = 921600, **kw: Any) -> None:
         super().__init__(board.port_path, baud, **kw)
         self.board = board
-        self.info.uri = "emu:bridge"
+        self.uri = self.info.uri = "emu:bridge"
 
     def open(self) -> None:
         if not self.board.running:
             self.board.start()
         super().open()
-        self.info.uri = "emu:bridge"
-        self.info.extra["virtual_board"] = True
 
     def close(self) -> None:
         super().close()

@@ -168,6 +168,18 @@ def test_clock_wrap_and_drift_over_ten_minutes():
     assert 0.0 <= dec.clock.latency_us < 5000.0
 
 
+def test_silence_longer_than_the_wrap_period_is_resolved_with_the_host_clock():
+    dec = FrameDecoder(synced=True)
+    t0_raw = 4_000_000_000
+    (a,) = dec.feed(codec.encode_message(batch(0), 0, t0_raw), 10**9)
+    silence_us = 3 * 3600 * 10**6 + 5000 * 7  # 3 h: 2.5 wraps of the u32 clock
+    (b,) = dec.feed(codec.encode_message(batch(1), 1, (t0_raw + silence_us) % (1 << 32)),
+                    10**9 + silence_us * 1000 + 2_000_000)
+    assert b.time_us - a.time_us == silence_us
+    assert b.samples_lost_before == silence_us // PERIOD_US - 8
+    assert dec.clock.wraps == 3
+
+
 def test_status_and_hello_frames_pass_through():
     status = Status(3, 1, 99, 0, 1)
     dec, out = decode_all(codec.encode_message(status, 0, 10) + codec.encode_message(codec.Reply(0x13, 0, 4, 100.0), 1, 20))

@@ -107,15 +107,33 @@ def test_device_clock_wrap_keeps_time_monotonic_and_uniform():
     assert np.allclose(np.diff(t), 0.005, atol=1e-9)
 
 
+class CappedClock(VirtualClock):
+    """Virtual time up to ``cap_s``, then 10 ms of real time per sleep: the board cannot run away."""
+
+    def __init__(self, cap_s: float) -> None:
+        super().__init__()
+        self.cap_s = cap_s
+
+    def sleep(self, duration_s: float) -> None:
+        if self.now_s() + duration_s > self.cap_s:
+            time.sleep(0.01)
+        else:
+            super().sleep(duration_s)
+
+
 def test_realtime_board_drops_are_reported_as_dropped_samples():
     # realtime pacing on a virtual clock: the board outruns the reader and its TX buffer fills,
     # so the firmware drops frames; each loss must show up as dropped_before with the right count
-    src = open_virtual_board_source("bridge", None, feed=spinning_feed(600.0), clock=VirtualClock(),
+    clock = CappedClock(60.0)
+    src = open_virtual_board_source("bridge", None, feed=spinning_feed(600.0), clock=clock,
                                     realtime=True)
     try:
         src.open()
         samples = read_n(src, 100)
-        time.sleep(0.5)  # stop reading for a while: the pty (the board's TX buffer) fills up
+        for _ in range(3000):  # stop reading until 60 s of board time passed: the pty fills up
+            if clock.now_s() >= clock.cap_s:
+                break
+            time.sleep(0.01)
         for _ in range(20):
             samples += src.read(0.1)
     finally:

@@ -89,7 +89,9 @@ class BridgeSource:
         self._timeout_s: float | None = None
         self.hello: Hello | None = None
         self.device_status: codec.Status | None = None
-        self.info = DeviceInfo(uri=f"serial:{port}?protocol=bridge", driver="bridge", chip="unknown")
+        self._hellos = 0
+        self.uri = f"serial:{port}?protocol=bridge"
+        self.info = DeviceInfo(uri=self.uri, driver="bridge", chip="unknown")
         self.stats = LinkStats()
 
     # ------------------------------------------------------------------------------ Source API
@@ -156,7 +158,12 @@ class BridgeSource:
         return self.command(codec.SetRanges(int(gyro_range_dps), int(accel_range_g)))
 
     def command(self, message: codec.Message) -> Reply:
-        """Send a command and wait for its REPLY (samples arriving meanwhile are kept for read)."""
+        """Send a command and wait for its REPLY (samples arriving meanwhile are kept for read).
+
+        Configuration commands also wait for the HELLO the device sends after the REPLY, so that
+        ``info`` and ``hello`` describe the new configuration when this returns.
+        """
+        hellos = self._hellos
         seq = self._send(message)
         deadline = self._clock.now_s() + self.REPLY_TIMEOUT_S
         while True:
@@ -166,6 +173,12 @@ class BridgeSource:
                     if reply.result != ReplyResult.OK:
                         raise DeviceError(f"serial:{self.port}: {message.MSG_TYPE.name} refused: "
                                           f"{ReplyResult(reply.result).name}")
+                    if message.MSG_TYPE in (MsgType.SET_ODR, MsgType.SET_RANGES, MsgType.REQUEST_HELLO):
+                        while self._hellos == hellos:
+                            if self._clock.now_s() > deadline:
+                                raise DeviceError(f"serial:{self.port}: no HELLO after "
+                                                  f"{message.MSG_TYPE.name}")
+                            self._pump(0.05)
                     return reply
             if self._clock.now_s() > deadline:
                 raise DeviceError(f"serial:{self.port}: no reply to {message.MSG_TYPE.name} "
@@ -232,8 +245,9 @@ class BridgeSource:
 
     def _set_hello(self, hello: Hello) -> None:
         self.hello = hello
+        self._hellos += 1
         self.info = DeviceInfo(
-            uri=f"serial:{self.port}?protocol=bridge", driver="bridge", chip=hello.chip,
+            uri=self.uri, driver="bridge", chip=hello.chip,
             firmware="{}.{}.{}".format(*hello.fw_version) + (f"+{hello.fw_git}" if hello.fw_git else ""),
             gyro_range_dps=float(hello.gyro_range_dps), accel_range_g=float(hello.accel_range_g),
             odr_hz=float(hello.odr_hz),
