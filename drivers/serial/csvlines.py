@@ -14,8 +14,9 @@ protocol=csv&time=ms&accel=g&gyro=dps&mag=uT``): ``time`` = ``us`` | ``ms`` (def
 
 Rules: the first line after open is discarded (it is usually partial); a line with another field
 count, an empty/NaN/inf field, a field that is not a number, a line longer than 256 bytes, or a time
-that does not increase is dropped and counted in ``framing_errors`` (its bytes in
-``bytes_discarded``). ``t`` is the device's clock: integer ``us``/``ms`` counters wrap at 2^32
+that does not increase (or leaps more than max(200 periods, 1 s) ahead) is dropped and counted in
+``framing_errors`` (its bytes in ``bytes_discarded``), unless the next line confirms the new time
+base (a board reset, a real gap): then the stream continues from it, monotonic. ``t`` is the device's clock: integer ``us``/``ms`` counters wrap at 2^32
 (``millis()``/``micros()`` on an Arduino) and are unwrapped. A time step of k nominal periods
 counts k - 1 dropped samples (the period is learned from the stream).
 """
@@ -34,6 +35,7 @@ ACCEL_UNITS = {"m_s2": 1.0, "g": 9.80665}
 GYRO_UNITS = {"rad_s": 1.0, "dps": math.pi / 180.0}
 MAG_UNITS = {"uT": 1.0, "gauss": 100.0, "mG": 0.1}
 MAX_LINE = 256
+MAX_GAP_PERIODS, MAX_GAP_S = 200, 1.0  # a longer forward leap needs a confirming next line
 _FIELD_COUNTS = (7, 8, 10, 11)
 
 
@@ -61,6 +63,8 @@ class CsvLinesDecoder:
         self._wraps = 0.0
         self._last_t: float | None = None
         self._period: float | None = None
+        self._shift = 0.0
+        self._cand: float | None = None
         self._seq = 0
 
     def _reject(self, nbytes: int) -> None:
@@ -118,17 +122,31 @@ class CsvLinesDecoder:
         wraps = self._wraps
         if self._last_raw is not None and raw < self._last_raw and self._last_raw - raw > self.modulus / 2:
             wraps += self.modulus
-        t_s = (raw + wraps) * self.k_t
+        t_s = (raw + wraps) * self.k_t + self._shift
         dropped = 0
         if self._last_t is not None:
             dt = t_s - self._last_t
-            if dt <= 0:
-                self._reject(n_bytes)
-                return None
             p = self._period
-            if p is None:
+            jump = dt <= 0 or (p is not None and dt > max(MAX_GAP_PERIODS * p, MAX_GAP_S))
+            if jump:
+                # A time going backwards or leaping ahead is a corrupted line unless the next line
+                # confirms it (a device reset, or a real long gap): then take the new time base.
+                cand, self._cand = self._cand, t_s
+                step = p if p is not None else 0.0
+                if cand is None or not 0 < t_s - cand <= 10 * max(step, 1e-3):
+                    self._reject(n_bytes)
+                    return None
+                self._cand = None
+                if dt <= 0:
+                    self._shift += self._last_t + step - t_s
+                    t_s = self._last_t + step
+                else:
+                    dropped = max(0, round(dt / step) - 1)
+                    self.stats.dropped_samples += dropped
+            elif p is None:
                 self._period = dt
             else:
+                self._cand = None
                 periods = dt / p
                 if periods < 1.5:
                     self._period = p + 0.05 * (dt - p)
