@@ -104,6 +104,7 @@ class VirtualBoard:
         if self.running:
             return self
         exe = build_host_firmware()
+        self._dir.mkdir(parents=True, exist_ok=True)
         master, slave = os.openpty()
         tty.setraw(slave)  # before the firmware writes anything (ecosystem.md pitfall 7)
         self._master, self._slave = master, slave
@@ -207,7 +208,7 @@ class VirtualBoardSource(BridgeSource):
 
     def close(self) -> None:
         super().close()
-        self.board.stop()
+        self.board.close()  # power off and remove the port; open() powers it up again
 
 
 def open_virtual_board_source(name: str, uri: Any = None, *, feed: SensorFeed, clock: Clock | None = None,
