@@ -399,6 +399,6 @@ def open_device(uri: str, *, context: str = "mixed", duration_s: float | None = 
     meta: dict[str, Any] = {}
     if parse_uri(uri).scheme == "emu":
         # the feed holds its last value after its end: make it a bit longer than the run
-        feed, meta = emulator_feed(context, (duration_s or 600.0) + 5.0, seed)
+        feed, meta = emulator_feed(context, (duration_s or 300.0) + 5.0, seed)
         kw.setdefault("feed", feed)
     return open_source(uri, **kw), meta

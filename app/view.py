@@ -1,0 +1,390 @@
+"""The bench view: a viser page showing attitude, constraint activity and bias convergence, live.
+
+Frames. The estimator's navigation frame is local-level NED. The viser scene is Z-up, so the scene's
+world frame ``v`` is North-West-Up: x = North, y = West, z = Up (a 180 deg rotation of NED about
+North): ``C_vn = diag(1, -1, -1)``, ``q_vn = (0, 1, 0, 0)`` (wxyz), and the phone's pose in the
+scene is ``q_vb = q_vn (x) q_nb = (-x, w, -z, y)`` for ``q_nb = (w, x, y, z)``. North is marked with a
+red arrow and a label along +x. The phone box is drawn in its body frame (Android axes: x right,
+y up along the screen, z out of the screen), 75 x 150 x 8 mm, with a light screen face on +z.
+
+Threads. ``BenchView`` is a pipeline ``Listener``: ``on_state`` only stores the newest state and
+appends to a bounded history (never blocks); a render thread pushes the scene and text at
+``scene_hz`` (20 Hz) and the plot at ``plot_hz`` (<= 5 Hz), so a slow browser costs frames, never
+samples. The server binds 127.0.0.1 unless another host is asked for explicitly.
+"""
+
+from __future__ import annotations
+
+import collections
+import json
+import math
+import sys
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from estimator.types import CONSTRAINTS, CalibrationState
+
+from .pipeline import Listener, Pipeline, ThreadedListener
+
+__all__ = ["q_viser_from_q_nb", "ViewModel", "BenchView", "run_view_app", "CONSTRAINT_LABELS"]
+
+DEG = math.pi / 180.0
+
+CONSTRAINT_LABELS = {
+    "zero_rate": "Zero rate (static)",
+    "pseudo_position": "Pseudo-position",
+    "pseudo_velocity": "Pseudo-velocity",
+    "stride": "Stride displacement",
+    "walk_level": "Walk level",
+    "accel_tight": "Accelerometer (tight)",
+    "accel_loose": "Accelerometer (loose)",
+    "mag": "Magnetometer",
+}
+
+
+def q_viser_from_q_nb(q_nb) -> tuple[float, float, float, float]:
+    """Body -> viser world (North-West-Up) from body -> NED, both Hamilton wxyz (module docstring)."""
+    w, x, y, z = (float(v) for v in q_nb)
+    return (-x, w, -z, y)
+
+
+class ViewModel:
+    """What the page shows, built from calibrator states and pipeline counters (no viser here).
+
+    ``history_s``: plot window; the plot keeps at most ``max_points`` points (older ones are
+    decimated away by dropping every other point when full)."""
+
+    def __init__(self, history_s: float = 120.0, max_points: int = 600) -> None:
+        self.history_s = history_s
+        self.max_points = max_points
+        self._lock = threading.Lock()
+        self.state: CalibrationState | None = None
+        self.n_states = 0
+        self._hist: collections.deque = collections.deque()
+        self._decim = 1
+        self.last_record: dict[str, Any] = {}   # constraint -> last UpdateRecord
+        self.counts: dict[str, list[int]] = {c: [0, 0] for c in CONSTRAINTS}  # accepted, rejected
+
+    def push(self, s: CalibrationState) -> None:
+        with self._lock:
+            self.state = s
+            self.n_states += 1
+            for r in s.records:
+                self.last_record[r.constraint] = r
+                self.counts.setdefault(r.constraint, [0, 0])[0 if r.accepted else 1] += 1
+            if self.n_states % self._decim == 0:
+                self._hist.append((s.t_s, *s.gyro_bias_rad_s, *s.gyro_bias_sigma_rad_s))
+            while self._hist and s.t_s - self._hist[0][0] > self.history_s:
+                self._hist.popleft()
+            if len(self._hist) > self.max_points:  # thin out: keep every other point, halve the rate
+                self._hist = collections.deque(list(self._hist)[::2])
+                self._decim *= 2
+
+    def plot_arrays(self, inject_dps=(0.0, 0.0, 0.0)) -> tuple[np.ndarray, ...]:
+        """(t, bx, by, bz, bx-s, bx+s, by-s, by+s, bz-s, bz+s) in s and deg/s (injected part removed)."""
+        with self._lock:
+            h = np.array(self._hist, float).reshape(-1, 7)
+        t = h[:, 0]
+        b = h[:, 1:4] / DEG - np.asarray(inject_dps, float)
+        sg = h[:, 4:7] / DEG
+        out = [t, b[:, 0], b[:, 1], b[:, 2]]
+        for i in range(3):
+            out += [b[:, i] - sg[:, i], b[:, i] + sg[:, i]]
+        return tuple(out)
+
+    def constraint_rows(self) -> list[dict[str, Any]]:
+        with self._lock:
+            s = self.state
+            active = set(s.active) if s is not None else set()
+            rows = []
+            for c in CONSTRAINTS:
+                r = self.last_record.get(c)
+                rows.append({
+                    "constraint": c, "label": CONSTRAINT_LABELS.get(c, c), "active": c in active,
+                    "nis": None if r is None else r.nis, "dof": None if r is None else r.dof,
+                    "R": None if r is None else r.R_diag, "accepted": None if r is None else r.accepted,
+                    "reason": None if r is None else r.reason,
+                    "n_accepted": self.counts[c][0], "n_rejected": self.counts[c][1],
+                })
+            return rows
+
+    def constraint_markdown(self) -> str:
+        lines = ["| constraint | NIS (dof) | R | last |", "|---|---|---|---|"]
+        for r in self.constraint_rows():
+            if r["nis"] is None:
+                lines.append(f"| {r['label']} | - | - | - |")
+                continue
+            R = ", ".join(f"{v:.2g}" for v in r["R"][:3]) + ("..." if len(r["R"]) > 3 else "")
+            verdict = "accepted" if r["accepted"] else f"rejected: {r['reason']}"
+            lines.append(f"| {'**' + r['label'] + '**' if r['active'] else r['label']} | "
+                         f"{r['nis']:.2f} ({r['dof']}) | {R} | {verdict} ({r['n_accepted']}/{r['n_rejected']}) |")
+        return "\n".join(lines)
+
+    def status_markdown(self, pipe: Pipeline | None, recording: str | None, inject_dps, error: str | None) -> str:
+        s = self.state
+        lines = []
+        if pipe is not None:
+            info, st, ls = pipe.source.info, pipe.stats, pipe.source.stats
+            lines.append(f"**device** {info.uri} ({info.chip}, {info.driver})")
+            lat = st.last_latency_s
+            lines.append(f"**samples/s** {st.samples_per_s:.1f} · **dropped** "
+                         f"{max(ls.dropped_samples, st.dropped_before)} · **CRC errors** {ls.crc_errors} · "
+                         f"**latency** {'-' if lat != lat else f'{lat * 1e3:.0f} ms'}")
+        if s is not None:
+            b = np.asarray(s.gyro_bias_rad_s) / DEG - np.asarray(inject_dps)
+            sg = np.asarray(s.gyro_bias_sigma_rad_s) / DEG
+            lines.append(f"**motion** {s.motion} · **t** {s.t_s:.2f} s · **active** "
+                         f"{' + '.join(s.active) or 'none'}")
+            lines.append("**bias** (deg/s) " + "  ".join(
+                f"{ax} {b[i]:+.3f} ± {sg[i]:.3f}{' ✓' if s.published[i] else ''}" for i, ax in enumerate("xyz")))
+            lines.append("**scale** " + "  ".join(f"{v:+.4f}" for v in s.gyro_scale))
+        else:
+            lines.append("**motion** waiting for data")
+        if any(inject_dps):
+            lines.append(f"**injected** {inject_dps[0]:g}, {inject_dps[1]:g}, {inject_dps[2]:g} deg/s")
+        lines.append(f"**recording** {recording or 'off'}")
+        if error:
+            lines.append(f"**error** {error}")
+        return "  \n".join(lines)
+
+
+class _ViewListener(Listener):
+    def __init__(self, model: ViewModel) -> None:
+        self.model = model
+
+    def on_state(self, state):
+        self.model.push(state)
+
+
+class BenchView:
+    """The viser server, its scene and GUI, and a render thread.
+
+    Parameters: ``pipe`` (optional: controls act on it and the status reads its counters), ``host``
+    (default 127.0.0.1), ``port`` (0 = free port; read ``port`` after construction), ``record_dir``
+    where the record button writes, ``context`` label for recording names.
+    """
+
+    def __init__(self, pipe: Pipeline | None = None, *, host: str = "127.0.0.1", port: int = 8080,
+                 scene_hz: float = 20.0, plot_hz: float = 4.0, record_dir: str | Path = "recordings",
+                 context: str | None = None, sim_meta: dict | None = None) -> None:
+        import viser
+        import viser.uplot as uplot
+
+        self.pipe = pipe
+        self.model = ViewModel()
+        self.listener = _ViewListener(self.model)
+        if pipe is not None:
+            pipe.add_listener(self.listener)
+        self.scene_dt = 1.0 / scene_hz
+        self.plot_dt = 1.0 / min(plot_hz, 5.0)
+        self.record_dir = Path(record_dir)
+        self.context = context
+        self.sim_meta = sim_meta or {}
+        self.recorder = None
+        self._rec_listener = None
+        self.error: str | None = None
+        self.paused = False
+        self.ticks = 0
+        self._stop = threading.Event()
+        self._lock = threading.Lock()
+
+        server = self.server = viser.ViserServer(host=host, port=port, label="gyrocal bench", verbose=False)
+        self.host, self.port = server.get_host(), server.get_port()
+        server.gui.configure_theme(show_share_button=False, control_width="large",
+                                   titlebar_content=None)
+        server.initial_camera.position = (-0.35, -0.25, 0.3)
+        server.initial_camera.look_at = (0.0, 0.0, 0.0)
+        server.initial_camera.up = (0.0, 0.0, 1.0)
+        sc = server.scene
+        sc.add_grid("/level", width=1.0, height=1.0, cell_size=0.05, section_size=0.25, plane="xy")
+        sc.add_arrows("/north", points=np.array([[[0.0, 0.0, 0.0], [0.3, 0.0, 0.0]]], np.float32),
+                      colors=(220, 30, 30))
+        sc.add_label("/north/label", "N", position=(0.33, 0.0, 0.0))
+        self.body = sc.add_frame("/body", axes_length=0.1, axes_radius=0.003)
+        sc.add_box("/body/phone", color=(40, 40, 55), dimensions=(0.075, 0.15, 0.008))
+        sc.add_box("/body/screen", color=(120, 170, 230), dimensions=(0.068, 0.135, 0.001),
+                   position=(0.0, 0.0, 0.0045))
+
+        gui = server.gui
+        with gui.add_folder("Status"):
+            self.md_status = gui.add_markdown("**motion** waiting for data")
+            self.marker = gui.add_html(self._marker_html())
+        with gui.add_folder("Constraint activity"):
+            self.cb = {c: gui.add_checkbox(CONSTRAINT_LABELS[c], False, disabled=True) for c in CONSTRAINTS}
+            self.md_constraints = gui.add_markdown(self.model.constraint_markdown())
+        with gui.add_folder("Bias convergence"):
+            colors = ("#d62728", "#2ca02c", "#1f77b4")
+            series = [uplot.Series(label="t [s]")]
+            series += [uplot.Series(label=f"b_{a} [deg/s]", stroke=c, width=2) for a, c in zip("xyz", colors)]
+            for a, c in zip("xyz", colors):
+                series += [uplot.Series(label=f"{a}-σ", stroke=c + "55", width=1),
+                           uplot.Series(label=f"{a}+σ", stroke=c + "55", width=1)]
+            bands = tuple(uplot.Band(series=(5 + 2 * i, 4 + 2 * i), fill=c + "22") for i, c in enumerate(colors))
+            empty = tuple(np.zeros(0) for _ in range(10))
+            self.plot = gui.add_uplot(data=empty, series=tuple(series), bands=bands, title="Gyro bias ± 1σ",
+                                      scales={"x": uplot.Scale(time=False, auto=True)}, aspect=1.6)
+        with gui.add_folder("Controls"):
+            self.btn_record = gui.add_button("Start recording")
+            self.btn_record.on_click(lambda _e: self.toggle_recording())
+            self.btn_reset = gui.add_button("Reset filter")
+            self.btn_reset.on_click(lambda _e: self.reset_filter())
+            self.vec_inject = gui.add_vector3("Inject bias (deg/s)", (0.0, 0.0, 0.0), step=0.1)
+            self.btn_inject = gui.add_button("Apply injected bias")
+            self.btn_inject.on_click(lambda _e: self.inject_bias(self.vec_inject.value))
+            self.cb_pause = gui.add_checkbox("Pause view", False)
+            self.cb_pause.on_update(lambda _e: setattr(self, "paused", bool(self.cb_pause.value)))
+            self.btn_save = gui.add_button("Save calibration for this device")
+            self.btn_save.on_click(lambda _e: self.save_calibration())
+        self._thread = threading.Thread(target=self._render_loop, name="gyrocal-view", daemon=True)
+        self._thread.start()
+
+    @property
+    def url(self) -> str:
+        return f"http://{self.host}:{self.port}"
+
+    # -------------------------------------------------------------- controls
+    def _inject(self):
+        return self.pipe.inject_gyro_bias_dps if self.pipe is not None else (0.0, 0.0, 0.0)
+
+    def toggle_recording(self) -> str | None:
+        """Start or stop recording; returns the file while recording (None when stopped)."""
+        from .recorder import McapRecorder, default_recording_path
+
+        with self._lock:
+            if self.recorder is None:
+                if self.pipe is None:
+                    return None
+                info = self.pipe.source.info
+                path = default_recording_path(info.uri.replace(":", "-"), self.context, self.record_dir)
+                try:
+                    rec = McapRecorder(path, source=self.pipe.source, metadata={
+                        "context": self.context or "", "device_uri": info.uri,
+                        "injected_gyro_bias_dps": list(self._inject()), "simulation": self.sim_meta})
+                except Exception as err:  # noqa: BLE001 - shown in the view; calibration goes on
+                    self.error = str(err)
+                    return None
+                self.recorder, self._rec_listener = rec, ThreadedListener(rec, "view-recorder")
+                self.pipe.add_listener(self._rec_listener)
+                self.btn_record.label = "Stop recording"
+                return str(path)
+            if self._rec_listener is None:  # the --record file: runs as long as the pipeline
+                return str(self.recorder.path)
+            self.pipe.remove_listener(self._rec_listener)
+            self._rec_listener.stop()
+            if self.recorder.error is not None:
+                self.error = str(self.recorder.error)
+            self.recorder = self._rec_listener = None
+            self.btn_record.label = "Start recording"
+            return None
+
+    def reset_filter(self) -> None:
+        if self.pipe is not None:
+            self.pipe.reset_filter()
+
+    def inject_bias(self, dps) -> None:
+        if self.pipe is not None:
+            self.pipe.inject_gyro_bias_dps = tuple(float(v) for v in dps)
+
+    def save_calibration(self) -> str | None:
+        if self.pipe is None or self.model.state is None:
+            return None
+        try:
+            from .calibration_store import CalibrationStore
+
+            path = CalibrationStore().save(self.pipe.source.info, self.model.state, self._inject())
+        except Exception as err:  # noqa: BLE001 - shown in the view
+            self.error = f"saving calibration failed: {err}"
+            return None
+        self.error = None
+        return str(path)
+
+    # -------------------------------------------------------------- rendering
+    def _marker_html(self) -> str:
+        s = self.model.state
+        active = ",".join(s.active) if s else ""
+        motion = s.motion if s else ""
+        rec = str(self.recorder.path) if self.recorder is not None else ""
+        return (f'<div id="bench-state" data-tick="{self.ticks}" data-active="{active}" '
+                f'data-motion="{motion}" data-recording="{rec}"></div>')
+
+    def render(self, plot: bool = True) -> None:
+        """Push the newest state to the page (called by the render thread; callable in tests)."""
+        if self.paused:
+            return
+        self.ticks += 1
+        s = self.model.state
+        rec = self.recorder
+        if rec is not None and rec.error is not None:
+            self.error = str(rec.error)
+        with self.server.atomic():
+            if s is not None:
+                self.body.wxyz = q_viser_from_q_nb(s.q_nb)
+                active = set(s.active)
+                for c, box in self.cb.items():
+                    box.value = c in active
+            self.md_status.content = self.model.status_markdown(
+                self.pipe, str(rec.path) if rec is not None else None, self._inject(), self.error)
+            self.md_constraints.content = self.model.constraint_markdown()
+            self.marker.content = self._marker_html()
+        if plot:
+            self.plot.data = self.model.plot_arrays(self._inject())
+
+    def _render_loop(self) -> None:
+        next_plot = time.monotonic()
+        nxt = time.monotonic()
+        while not self._stop.is_set():
+            now = time.monotonic()
+            do_plot = now >= next_plot
+            if do_plot:
+                next_plot = now + self.plot_dt
+            try:
+                self.render(plot=do_plot)
+            except Exception as err:  # noqa: BLE001 - a client vanishing must not kill the view
+                self.error = f"view: {err}"
+            nxt += self.scene_dt
+            self._stop.wait(max(0.0, nxt - time.monotonic()))
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join()
+        if self.recorder is not None and self.pipe is not None:
+            self.toggle_recording()
+        self.server.stop()
+
+
+def run_view_app(args, *, device: str | None = None) -> int:
+    """``gyrocal live`` (not headless) and ``gyrocal demo``: pipeline + view until duration/Ctrl-C.
+
+    The first stdout line is JSON ``{"url": ..., "port": ...}`` (for scripts and tests)."""
+    from .cmd_live import _StopFlag, build_pipeline, summary_lines
+
+    pipe, rec, est, sim_meta = build_pipeline(args, record_path=getattr(args, "record", None))
+    stop = _StopFlag()
+    pipe.start()
+    try:
+        view = BenchView(pipe, host=args.host, port=args.port, context=args.context, sim_meta=sim_meta)
+    except BaseException:
+        pipe.stop()
+        raise
+    if rec is not None:
+        view.recorder = rec  # shown in the status; stopped with the pipeline
+    print(json.dumps({"url": view.url, "port": view.port, "device": pipe.source.info.uri}), flush=True)
+    print(f"gyrocal view at {view.url}  (Ctrl-C to stop)", flush=True)
+    if not getattr(args, "no_browser", False):
+        import webbrowser
+
+        webbrowser.open(view.url)
+    try:
+        pipe.run_for(getattr(args, "duration", None), stop)
+    finally:
+        if rec is not None:
+            view.recorder = None
+        view.close()
+    for line in summary_lines(pipe):
+        print(line)
+    sys.stdout.flush()
+    return 0

@@ -1,0 +1,134 @@
+"""The bench view: frame mapping, the view model, and the viser server in-process on a live pipeline
+(loopback only, status/constraints/plot pushed, record button writes a growing file, controls act)."""
+
+from __future__ import annotations
+
+import asyncio
+import socket
+import time
+import urllib.request
+
+import numpy as np
+import pytest
+
+from app.pipeline import Pipeline, open_device
+from app.view import BenchView, ViewModel, q_viser_from_q_nb
+from drivers.clock import VirtualClock
+from estimator.rotation import quat_from_rotvec, quat_to_dcm
+from estimator.types import CONSTRAINTS, CalibrationState, UpdateRecord
+
+
+def test_ned_to_viser_mapping():
+    rng = np.random.default_rng(3)
+    C_vn = np.diag([1.0, -1.0, -1.0])  # viser world = North-West-Up
+    for _ in range(20):
+        q_nb = quat_from_rotvec(*rng.normal(size=3))
+        C_vb = quat_to_dcm(q_viser_from_q_nb(q_nb))
+        assert np.allclose(C_vb, C_vn @ quat_to_dcm(q_nb), atol=1e-12)
+    # lying flat, screen up, top pointing north: screen normal (body z) points up in the scene
+    C = quat_to_dcm(q_viser_from_q_nb(quat_from_rotvec(np.pi, 0.0, 0.0)))  # body z = up in NED terms
+    assert np.allclose(C @ [0, 0, 1], [0, 0, 1], atol=1e-12)
+
+
+def fake_state(t, bias=(0.01, -0.02, 0.005), sigma=(0.003, 0.003, 0.004), active=("accel_tight",),
+               accepted=True):
+    rec = UpdateRecord(t, active[0], (0.1,), (0.2,), 0.05, 1, (0.01,), accepted, "ok" if accepted else "gate: NIS 40 > 16")
+    return CalibrationState(t, bias, sigma, (0.0, 0.0, 0.0), (0.01,) * 3, (0.0,) * 3, (1.0, 0.0, 0.0, 0.0),
+                            (0.0,) * 3, (0.0,) * 3, "walking", active, (False, False, False),
+                            (np.nan,) * 3, False, None, 1.1, (rec,))
+
+
+def test_view_model_bounded_history_and_constraint_table():
+    m = ViewModel(history_s=30.0, max_points=100)
+    for k in range(2000):  # 100 s at 20 Hz
+        m.push(fake_state(k * 0.05, active=("accel_tight",) if k % 2 else ("mag",), accepted=k % 3 != 0))
+    arr = m.plot_arrays(inject_dps=(0.5, 0.0, 0.0))
+    t = arr[0]
+    assert len(arr) == 10 and 0 < t.size <= 100
+    assert t[-1] - t[0] <= 30.0 and np.all(np.diff(t) > 0)
+    assert np.allclose(arr[1], np.degrees(0.01) - 0.5)
+    assert np.allclose(arr[5] - arr[4], 2 * np.degrees(0.003))  # x +- sigma band
+    rows = {r["constraint"]: r for r in m.constraint_rows()}
+    assert set(rows) == set(CONSTRAINTS)
+    assert rows["accel_tight"]["active"] and not rows["mag"]["active"]
+    assert rows["mag"]["n_accepted"] + rows["mag"]["n_rejected"] == 1000
+    md = m.constraint_markdown()
+    assert "rejected: gate" in md or "accepted" in md
+
+
+def _lan_address():
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        s.connect(("10.255.255.255", 1))
+        ip = s.getsockname()[0]
+    except OSError:
+        return None
+    finally:
+        s.close()
+    return None if ip.startswith("127.") else ip
+
+
+async def _count_frames(port, seconds):
+    import websockets
+
+    n = 0
+    async with websockets.connect(f"ws://127.0.0.1:{port}", subprotocols=["viser-v1.1.1"],
+                                  max_size=None) as ws:
+        t_end = time.monotonic() + seconds
+        while time.monotonic() < t_end:
+            try:
+                await asyncio.wait_for(ws.recv(), timeout=max(0.01, t_end - time.monotonic()))
+                n += 1
+            except asyncio.TimeoutError:
+                break
+    return n
+
+
+def test_view_server_on_live_pipeline(tmp_path):
+    src, _ = open_device("emu:icm20948", duration_s=60, clock=VirtualClock())
+    pipe = Pipeline(src)
+    view = BenchView(pipe, port=0, record_dir=tmp_path, context="mixed")
+    try:
+        assert view.host == "127.0.0.1" and view.port > 0
+        pipe.start()
+        with urllib.request.urlopen(view.url, timeout=10) as r:
+            assert r.status == 200
+        lan = _lan_address()
+        if lan is not None:  # bound to loopback only: another interface's address refuses
+            with pytest.raises(OSError):
+                socket.create_connection((lan, view.port), timeout=2).close()
+        frames = asyncio.run(_count_frames(view.port, 1.5))
+        assert frames > 10  # the render thread streams updates (20 Hz scene)
+        deadline = time.monotonic() + 10
+        while view.model.state is None and time.monotonic() < deadline:
+            time.sleep(0.05)
+        time.sleep(0.3)
+        s = view.model.state
+        assert s is not None
+        assert "samples/s" in view.md_status.content and "emu:icm20948" in view.md_status.content
+        assert f"data-tick=\"" in view.marker.content and view.ticks > 5
+        assert any(cb.value for cb in view.cb.values())
+        view.render(plot=True)
+        assert 0 < view.plot.data[0].size <= view.model.max_points
+        # record button: a file that grows, named by date/device/context, then stops
+        path = view.toggle_recording()
+        assert path is not None and path.endswith("_emu-icm20948_mixed.mcap")
+        time.sleep(1.0)
+        size1 = (tmp_path / path.split("/")[-1]).stat().st_size
+        time.sleep(1.0)
+        assert (tmp_path / path.split("/")[-1]).stat().st_size > size1
+        assert view.toggle_recording() is None and view.btn_record.label == "Start recording"
+        from app.recorder import read_recording_mcap
+
+        assert len(read_recording_mcap(path)) > 100
+        # controls act on the pipeline
+        view.inject_bias((1.0, 2.0, 3.0))
+        assert pipe.inject_gyro_bias_dps == (1.0, 2.0, 3.0)
+        view.paused = True
+        t0 = view.ticks
+        time.sleep(0.3)
+        assert view.ticks == t0
+        view.paused = False
+    finally:
+        view.close()
+        pipe.stop()
