@@ -124,9 +124,8 @@ class WitMotionDecoder:
         self._temp: float | None = None
         self._mag: tuple | None = None
         self._pending_drop = 0
-        self.angle_deg: tuple[float, float, float] | None = None
         self.register_replies: dict[int, int] = {}
-        self.packets_by_type: dict[int, int] = {}
+        self._angle_raw: tuple | None = None
         self._seq = 0
 
     def feed(self, data: bytes, host_s: float) -> list[ImuSample]:
@@ -134,32 +133,32 @@ class WitMotionDecoder:
         n = len(buf)
         i = 0
         out: list[ImuSample] = []
-        stats = self.stats
-        find, unpack = buf.find, _WORDS.unpack_from
+        find, unpack, valid = buf.find, _WORDS.unpack_from, VALID_TYPES
+        ok = discarded = crc = 0
+        ka = ACCEL_M_S2_PER_LSB
         while True:
             j = find(0x55, i)
             if j < 0:
-                stats.bytes_discarded += n - i
+                discarded += n - i
                 i = n
                 break
-            if j > i:
-                stats.bytes_discarded += j - i
+            discarded += j - i
             if n - j < 11:
                 i = j
                 break
             ptype = buf[j + 1]
-            if ptype not in VALID_TYPES:
-                stats.bytes_discarded += 1
+            if ptype not in valid:
+                discarded += 1
                 i = j + 1
                 continue
             if sum(buf[j:j + 10]) & 0xFF != buf[j + 10]:
-                stats.crc_errors += 1
-                stats.bytes_discarded += 1
+                crc += 1
+                discarded += 1
                 i = j + 1
                 continue
             w = unpack(buf, j + 2)
             i = j + 11
-            stats.frames_ok += 1
+            ok += 1
             if ptype == 0x52:
                 s = self._gyro(w, host_s)
                 if s is not None:
@@ -167,24 +166,33 @@ class WitMotionDecoder:
             elif ptype == 0x51:
                 if self._acc is not None:  # previous cycle's gyro packet was lost
                     self._drop()
-                self._acc = (w[0] * ACCEL_M_S2_PER_LSB, w[1] * ACCEL_M_S2_PER_LSB, w[2] * ACCEL_M_S2_PER_LSB)
+                self._acc = (w[0] * ka, w[1] * ka, w[2] * ka)
                 self._temp = w[3] / 100.0
             elif ptype == 0x54:
                 k = self.mag_uT_per_lsb
                 if k is not None:
                     self._mag = (w[0] * k, w[1] * k, w[2] * k)
             elif ptype == 0x53:
-                self.angle_deg = (w[0] / 32768.0 * 180.0, w[1] / 32768.0 * 180.0, w[2] / 32768.0 * 180.0)
+                self._angle_raw = w
             elif ptype == 0x5F:
                 reg = self._last_read_reg
                 if reg is not None:
                     for k in range(4):
                         self.register_replies[reg + k] = w[k] & 0xFFFF
-            self.packets_by_type[ptype] = self.packets_by_type.get(ptype, 0) + 1
+        stats = self.stats
+        stats.frames_ok += ok
+        stats.bytes_discarded += discarded
+        stats.crc_errors += crc
         self._buf = buf[i:]
         return out
 
     _last_read_reg: int | None = None
+
+    @property
+    def angle_deg(self) -> tuple[float, float, float] | None:
+        """The module's own roll, pitch, yaw (deg) from the last 0x53 packet."""
+        w = self._angle_raw
+        return None if w is None else (w[0] / 32768.0 * 180.0, w[1] / 32768.0 * 180.0, w[2] / 32768.0 * 180.0)
 
     def expect_register_reply(self, reg: int) -> None:
         self._last_read_reg = reg
