@@ -65,10 +65,9 @@ def build_pipeline(args, *, record_path=None):
     source, sim_meta = open_device(args.device, context=args.context, duration_s=args.duration,
                                    seed=getattr(args, "seed", 1))
     config = CalibratorConfig()
-    if not getattr(args, "no_prior", True):
-        config = _with_prior(config, source)
+    configure = None if getattr(args, "no_prior", True) else _with_prior
     inject = getattr(args, "inject_gyro_bias_dps", None)
-    pipe = Pipeline(source, config=config, inject_gyro_bias_dps=inject)
+    pipe = Pipeline(source, config=config, inject_gyro_bias_dps=inject, configure=configure)
     est = None
     if getattr(args, "estimates", None):
         est = EstimatesCsvWriter(args.estimates)
@@ -79,12 +78,14 @@ def build_pipeline(args, *, record_path=None):
     return pipe, rec, est, sim_meta
 
 
-def _with_prior(config, source):
-    try:
-        from .calibration_store import CalibrationStore
-    except ImportError:
-        return config
-    return CalibrationStore().apply_prior(config, source.info)
+def _with_prior(config, info):
+    from .calibration_store import CalibrationStore
+
+    new = CalibrationStore().apply_prior(config, info)
+    if new is not config:
+        b = [f"{v / DEG:+.3f}" for v in new.prior_gyro_bias_rad_s]
+        print(f"live: starting from the saved calibration of this device (bias {', '.join(b)} deg/s)", flush=True)
+    return new
 
 
 def make_recorder(path, pipe: Pipeline, args, sim_meta):

@@ -161,10 +161,13 @@ class Pipeline:
         raw samples, so recordings stay raw). Settable while running (``inject_gyro_bias_dps``).
     queue_batches : capacity of the calibrator queue in batches.
     read_timeout_s : passed to ``source.read``.
+    configure : ``configure(config, source.info) -> config``, called once the source is open (the
+        device has told who it is), e.g. to start from the device's saved calibration.
     """
 
     def __init__(self, source, *, config: CalibratorConfig | None = None, listeners: Iterable[Listener] = (),
-                 inject_gyro_bias_dps=None, queue_batches: int = 512, read_timeout_s: float = 0.05) -> None:
+                 inject_gyro_bias_dps=None, queue_batches: int = 512, read_timeout_s: float = 0.05,
+                 configure: Callable[[Any, Any], Any] | None = None) -> None:
         self.source = source
         self.config = config
         self.listeners: list[Listener] = list(listeners)
@@ -180,6 +183,7 @@ class Pipeline:
         self._reset = threading.Event()
         self._threads: list[threading.Thread] = []
         self._stopped = False
+        self._configure = configure
         self._cal = Calibrator(config)
 
     # -------------------------------------------------------------- control
@@ -195,6 +199,13 @@ class Pipeline:
 
     def start(self) -> Pipeline:
         self.source.open()
+        if self._configure is not None:
+            try:
+                self.config = self._configure(self.config or CalibratorConfig(), self.source.info)
+            except BaseException:
+                self.source.close()
+                raise
+            self._cal = Calibrator(self.config)
         self.stats.started_host_s = time.monotonic()
         self._threads = [
             threading.Thread(target=self._source_loop, name="gyrocal-source", daemon=True),

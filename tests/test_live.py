@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import importlib.util
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -26,11 +27,17 @@ def read_estimates(path):
     return t, b, s
 
 
+@pytest.fixture(autouse=True)
+def no_saved_calibrations(tmp_path, monkeypatch):
+    # live starts from the device's saved calibration: keep the user's config folder out of tests
+    monkeypatch.setenv("GYROCAL_CONFIG_DIR", str(tmp_path / "config"))
+
+
 def test_live_bridge_headless_estimates(tmp_path):
     out = tmp_path / "est.csv"
     r = subprocess.run([sys.executable, "-m", "app.cli", "live", "--device", "emu:bridge", "--duration", "6",
                         "--headless", "--estimates", str(out), "--inject-gyro-bias-dps", "1,-2,0.5"],
-                       cwd=ROOT, capture_output=True, text=True, timeout=120)
+                       cwd=ROOT, capture_output=True, text=True, timeout=120, env=dict(os.environ))
     assert r.returncode == 0, r.stderr
     assert "samples/s" in r.stdout and "CRC errors 0" in r.stdout and "dropped" in r.stdout
     t, b, s = read_estimates(out)

@@ -84,7 +84,8 @@ async def _count_frames(port, seconds):
     return n
 
 
-def test_view_server_on_live_pipeline(tmp_path):
+def test_view_server_on_live_pipeline(tmp_path, monkeypatch):
+    monkeypatch.setenv("GYROCAL_CONFIG_DIR", str(tmp_path / "config"))
     src, _ = open_device("emu:icm20948", duration_s=60, clock=VirtualClock())
     pipe = Pipeline(src)
     view = BenchView(pipe, port=0, record_dir=tmp_path, context="mixed")
@@ -107,6 +108,9 @@ def test_view_server_on_live_pipeline(tmp_path):
         assert s is not None
         assert "samples/s" in view.md_status.content and "emu:icm20948" in view.md_status.content
         assert f"data-tick=\"" in view.marker.content and view.ticks > 5
+        deadline = time.monotonic() + 10  # some epochs use no constraint: wait for one that does
+        while not any(cb.value for cb in view.cb.values()) and time.monotonic() < deadline:
+            time.sleep(0.05)
         assert any(cb.value for cb in view.cb.values())
         view.render(plot=True)
         assert 0 < view.plot.data[0].size <= view.model.max_points
@@ -124,6 +128,8 @@ def test_view_server_on_live_pipeline(tmp_path):
         # controls act on the pipeline
         view.inject_bias((1.0, 2.0, 3.0))
         assert pipe.inject_gyro_bias_dps == (1.0, 2.0, 3.0)
+        saved = view.save_calibration()
+        assert saved is not None and saved.startswith(str(tmp_path / "config")), view.error
         view.paused = True
         t0 = view.ticks
         time.sleep(0.3)
