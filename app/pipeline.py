@@ -245,13 +245,23 @@ class Pipeline:
             return
         self._stopped = True
         self._stop.set()
+        errors: list[BaseException] = []
+        closed = False
+        if self._threads:
+            self._threads[0].join(timeout=2.0)
+            if self._threads[0].is_alive():  # a read that does not return: closing the port ends it
+                closed = True
+                try:
+                    self.source.close()
+                except Exception as exc:  # noqa: BLE001
+                    errors.append(exc)
         for th in self._threads:
             th.join()
-        errors: list[BaseException] = []
-        try:
-            self.source.close()
-        except Exception as exc:  # noqa: BLE001
-            errors.append(exc)
+        if not closed:
+            try:
+                self.source.close()
+            except Exception as exc:  # noqa: BLE001
+                errors.append(exc)
         for lis in self.listeners:
             try:
                 lis.stop()

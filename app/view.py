@@ -192,7 +192,10 @@ class BenchView:
         self._stop = threading.Event()
         self._lock = threading.Lock()
 
-        server = self.server = viser.ViserServer(host=host, port=port, label="gyrocal bench", verbose=False)
+        import contextlib
+
+        with contextlib.redirect_stdout(sys.stderr):  # viser's banner: keep stdout for our URL line
+            server = self.server = viser.ViserServer(host=host, port=port, label="gyrocal bench", verbose=False)
         self.host, self.port = server.get_host(), server.get_port()
         server.gui.configure_theme(show_share_button=False, control_width="large",
                                    titlebar_content=None)

@@ -138,3 +138,30 @@ def test_view_server_on_live_pipeline(tmp_path, monkeypatch):
     finally:
         view.close()
         pipe.stop()
+
+
+def test_demo_command_prints_url_and_serves(tmp_path):
+    import json
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    env = dict(os.environ, GYROCAL_CONFIG_DIR=str(tmp_path))
+    proc = subprocess.Popen([sys.executable, "-m", "app.cli", "demo", "--port", "0", "--no-browser",
+                             "--duration", "6"], cwd=root, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, env=env)
+    try:
+        first = json.loads(proc.stdout.readline())
+        assert first["device"] == "emu:bridge" and first["url"] == f"http://127.0.0.1:{first['port']}"
+        with urllib.request.urlopen(first["url"], timeout=10) as r:
+            assert r.status == 200
+        assert asyncio.run(_count_frames(first["port"], 1.0)) > 5
+        out, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 0, err
+    assert "samples/s" in out
