@@ -1,11 +1,19 @@
-"""gyrocal validate INPUT [--reference START:END]: the bias learned while walking against a static
-reference period (the paper's Table III)."""
+"""gyrocal validate INPUT [--reference START:END | --reference-file F] [--report-dir DIR]: the bias
+learned while walking against a static reference period (the paper's Table III), with a report folder
+(report.md, bias.png, timeline.png, report.json; see app/report.py).
+
+    gyrocal validate DIR [--jobs N]   every recording in a folder, with Table IV (RMS per context)
+
+For a folder that is not itself a recording, each entry (file or subfolder) that the readers accept
+is validated; the ones that cannot be read or have no reference are listed with their one-line reason.
+"""
 
 from __future__ import annotations
 
 import argparse
 import json
 import math
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -13,7 +21,7 @@ import numpy as np
 from drivers.errors import GyrocalError
 from estimator.scoring import score_estimates
 
-from .cmd_replay import config_from_args, dps_triplet, load_input
+from .cmd_replay import config_from_args, dps_triplet, load_input, summary
 from .replay import replay_recording
 
 DEG = math.pi / 180.0
@@ -30,15 +38,21 @@ def span(text: str):
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("input")
+    p.add_argument("input", help="a recording, or a folder of recordings (batch)")
     p.add_argument("--reference", metavar="START:END", type=span,
                    help="reference period in s from the recording's start (default: detect the "
                         "quasi-static period at the end)")
-    p.add_argument("--reference-file", metavar="F", help="take the reference from the static "
-                   "periods of another recording of the same device")
+    p.add_argument("--reference-file", metavar="F", action="append",
+                   help="take the reference from the static periods of another recording of the same "
+                        "device (repeat to average several)")
     p.add_argument("--inject-gyro-bias-dps", metavar="X,Y,Z", type=dps_triplet)
     p.add_argument("--band-dps", type=float, default=0.2, help="convergence band (deg/s)")
-    p.add_argument("--json", metavar="OUT.json")
+    p.add_argument("--json", metavar="OUT.json", help="write the figures (batch: the summary) as JSON")
+    p.add_argument("--report-dir", metavar="DIR",
+                   help="report folder (default reports/<input name>/; batch: one subfolder per recording)")
+    p.add_argument("--no-report", action="store_true", help="print the tables only, write no report folder")
+    p.add_argument("--no-plots", action="store_true", help="report without the PNG plots")
+    p.add_argument("--jobs", type=int, default=1, metavar="N", help="parallel processes for a folder")
     p.add_argument("--accel-coupling", choices=("tight", "loose"), default="tight")
     p.add_argument("--no-mag", action="store_true")
     p.add_argument("--no-progress", action="store_true")
@@ -60,40 +74,229 @@ def reference_from(rec, span_s=None, path=""):
     return periods, (lambda a, b: reference_bias(rec.t_s, rec.gyro_rad_s, a, b)), detect_static_periods
 
 
-def run(args) -> int:
-    rec = load_input(args.input)
-    inj = np.asarray(args.inject_gyro_bias_dps or (0.0, 0.0, 0.0)) * DEG
-    if args.reference_file:
-        ref_rec = load_input(args.reference_file)
-        from estimator.reference import detect_static_periods, reference_bias
+def reference_from_files(files) -> tuple[np.ndarray, str]:
+    """Mean gyro over the static periods of each file, averaged over the files (rad/s), and a label."""
+    from estimator.reference import detect_static_periods, reference_bias
 
+    means = []
+    for f in files:
+        ref_rec = load_input(f)
         periods = detect_static_periods(ref_rec.t_s, ref_rec.gyro_rad_s, ref_rec.accel_m_s2)
         if not periods:
-            raise GyrocalError(f"{args.reference_file}: no static period found for a reference")
-        means = [reference_bias(ref_rec.t_s, ref_rec.gyro_rad_s, a, b)[0] for a, b in periods]
-        ref = np.mean(means, axis=0) + inj
-        t_end = float(rec.t_s[-1])
-        ref_desc = f"static periods of {args.reference_file}"
+            raise GyrocalError(f"{f}: no static period found for a reference")
+        means.append(np.mean([reference_bias(ref_rec.t_s, ref_rec.gyro_rad_s, a, b)[0] for a, b in periods],
+                             axis=0))
+    return np.mean(means, axis=0), "static periods of " + " + ".join(str(f) for f in files)
+
+
+def resolve_reference(rec, path, span_s=None, ref_files=None, inject_dps=None, *, file_ref=None):
+    """(reference rad/s incl. any injected bias, end of the scored span, description, reference period
+    on the input's time base or None). ``file_ref`` = a precomputed reference_from_files() result."""
+    inj = np.asarray(inject_dps or (0.0, 0.0, 0.0), float) * DEG
+    if ref_files or file_ref is not None:
+        ref, desc = file_ref if file_ref is not None else reference_from_files(ref_files)
+        return ref + inj, float(rec.t_s[-1]), desc, None
+    periods, ref_of, _ = reference_from(rec, span_s, path)
+    if not periods:
+        raise GyrocalError(f"{path}: no quasi-static reference period found at the end; "
+                           "give one with --reference START:END or --reference-file F")
+    a, b = periods[0]
+    return ref_of(a, b)[0] + inj, a, f"{a - rec.t_s[0]:.1f}-{b - rec.t_s[0]:.1f} s", (a, b)
+
+
+def _default_report_dir(path: str) -> Path:
+    p = Path(path)
+    return Path("reports") / (p.stem if p.is_file() else p.name)
+
+
+def validate_one(path: str, opts: dict) -> dict:
+    """Validate one recording; returns its figures (deg/s) and writes its report folder if asked.
+
+    ``opts``: span, file_ref, inject, band, accel_coupling, no_mag, report_dir (None: no report),
+    plots, progress. Top-level and picklable, for the process pool.
+    """
+    from .io import describe
+
+    rec = load_input(path)
+    ref, t_end, ref_desc, ref_period = resolve_reference(rec, path, opts.get("span"), None, opts.get("inject"),
+                                                         file_ref=opts.get("file_ref"))
+    cfg = config_from_args(argparse.Namespace(accel_coupling=opts.get("accel_coupling", "tight"),
+                                              no_mag=opts.get("no_mag", False)))
+    res = replay_recording(rec, inject_gyro_bias_dps=opts.get("inject"), config=cfg,
+                           progress=opts.get("progress", False))
+    if res.t_s.size == 0:
+        raise GyrocalError(f"{path}: too short to calibrate")
+    band = opts.get("band", 0.2)
+    scores = score_estimates(res.t_s, res.bias_rad_s / DEG, ref / DEG, band, t_end=t_end)
+    t0 = float(rec.t_s[0])
+    out = {
+        "name": Path(path).name,
+        "path": str(path),
+        "context": rec.meta.get("context"),
+        "reference": ref_desc,
+        "reference_dps": (ref / DEG).tolist(),
+        "scored_until_s": t_end - t0,
+        "band_dps": band,
+        "scores": scores,
+        "axes": {a: {"conv_time_s": s["conv_time_s"], "rms_after_conv_deg_s": s["rms_after_conv"],
+                     "rms_last_deg_s": s["rms_last"], "final_err_deg_s": s["final_err"]}
+                 for a, s in scores.items()},
+        "samples_per_s": res.samples_per_s,
+        "report": None,
+    }
+    if opts.get("report_dir") is not None:
+        from .report import write_report
+
+        folder = Path(opts["report_dir"])
+        write_report(folder, name=Path(path).name, description=describe(rec), res=res, t0=t0, ref_rad_s=ref,
+                     ref_desc=ref_desc, ref_period=ref_period, t_end=t_end, band_dps=band, scores=scores,
+                     summary=summary(res), plots=opts.get("plots", True))
+        out["report"] = str(folder)
+    return out
+
+
+def _batch_item(path: str, opts: dict):
+    """(result, None) or (None, one-line reason): a recording that cannot be validated is listed."""
+    try:
+        return validate_one(path, opts), None
+    except GyrocalError as err:
+        return None, str(err).splitlines()[0]
+    except Exception as err:  # a reader or estimator failure on one file must not end the batch
+        return None, f"internal error ({type(err).__name__}: {str(err).splitlines()[0] if str(err) else ''})"
+
+
+def is_batch_folder(path: str) -> bool:
+    """A folder that is not itself a recording (a Tyrex recording is a folder too)."""
+    from .io import detect_format
+
+    p = Path(path)
+    if not p.is_dir():
+        return False
+    try:
+        detect_format(p)
+    except GyrocalError:
+        return True
+    return False
+
+
+def batch_entries(folder: Path) -> list[Path]:
+    """Every file and subfolder of ``folder`` in name order, hidden ones left out."""
+    try:
+        return sorted(p for p in folder.iterdir() if not p.name.startswith("."))
+    except OSError as err:
+        raise GyrocalError(f"{folder}: cannot list the folder ({err.strerror or err})") from None
+
+
+def run_batch(args, opts: dict) -> int:
+    from .report import context_table_lines, jsonable, write_batch_summary
+
+    folder = Path(args.input)
+    entries = batch_entries(folder)
+    if not entries:
+        raise GyrocalError(f"{folder}: the folder is empty")
+    root = Path(args.report_dir) if args.report_dir else _default_report_dir(args.input)
+    names: dict[Path, str] = {}
+    for p in entries:
+        stem = p.stem if p.is_file() else p.name
+        names[p] = p.name if any(q.stem == stem and q != p for q in entries if q.is_file()) else stem
+    jobs = max(1, int(args.jobs))
+    results: dict[Path, dict] = {}
+    skipped: list[tuple[str, str]] = []
+    from tqdm import tqdm
+
+    bar = tqdm(total=len(entries), unit="rec", file=sys.stderr, desc="validate",
+               disable=bool(args.no_progress), leave=False)
+
+    def item_opts(p):
+        o = dict(opts)
+        o["report_dir"] = None if args.no_report else str(root / names[p])
+        return o
+
+    def take(p, outcome):
+        res, why = outcome
+        if res is None:
+            skipped.append((str(p), why))
+        else:
+            results[p] = res
+        bar.update(1)
+
+    if jobs == 1:
+        for p in entries:
+            take(p, _batch_item(str(p), item_opts(p)))
     else:
-        periods, ref_of, _ = reference_from(rec, args.reference, args.input)
-        if not periods:
-            raise GyrocalError(f"{args.input}: no quasi-static reference period found at the end; "
-                               "give one with --reference START:END or --reference-file F")
-        a, b = periods[0]
-        ref = ref_of(a, b)[0] + inj
-        t_end = a
-        ref_desc = f"{a - rec.t_s[0]:.1f}-{b - rec.t_s[0]:.1f} s"
-    res = replay_recording(rec, inject_gyro_bias_dps=args.inject_gyro_bias_dps,
-                           config=config_from_args(args), progress=None if not args.no_progress else False)
-    scores = score_estimates(res.t_s, res.bias_rad_s / DEG, ref / DEG, args.band_dps, t_end=t_end)
-    print(f"reference: {ref_desc}; scored up to {t_end - rec.t_s[0]:.1f} s; band {args.band_dps} deg/s")
+        from concurrent.futures import ProcessPoolExecutor, as_completed
+
+        with ProcessPoolExecutor(max_workers=min(jobs, len(entries))) as pool:
+            futs = {pool.submit(_batch_item, str(p), item_opts(p)): p for p in entries}
+            for fut in as_completed(futs):
+                take(futs[fut], fut.result())
+    bar.close()
+    ordered = [results[p] for p in entries if p in results]
+    skipped.sort()
+    print(f"{folder}: {len(ordered)} recording(s) validated, {len(skipped)} skipped; band {args.band_dps} deg/s")
+    for r in ordered:
+        conv = " ".join(f"{r['scores'][a]['conv_time_s']:6.1f}" for a in "xyz")
+        rms = " ".join(f"{r['scores'][a]['rms_after_conv']:6.3f}" for a in "xyz")
+        last = " ".join(f"{r['scores'][a]['rms_last']:6.3f}" for a in "xyz")
+        print(f"  {r['name'][:40]:40s} {str(r['context'] or '-'):10s} conv {conv} | rms {rms} | last60 {last}")
+    for p, why in skipped:
+        print(f"  skipped {p}: {why}")
+    from .report import context_summary
+
+    if ordered:
+        print("Table IV: RMS per axis per context (deg/s)")
+        for line in context_table_lines(context_summary(ordered)):
+            print(line)
+    content = None
+    if not args.no_report:
+        content = write_batch_summary(root, source=str(folder), results=ordered, skipped=skipped,
+                                      band_dps=args.band_dps)
+        print(f"report: {root / 'summary.md'}")
+    if args.json:
+        if content is None:
+            from .report import context_summary as cs
+
+            content = {"source": str(folder), "band_dps": args.band_dps, "contexts": cs(ordered),
+                       "recordings": [{k: r[k] for k in ("name", "context", "reference", "axes")} for r in ordered],
+                       "skipped": [{"path": p, "reason": why} for p, why in skipped]}
+        _write_json(args.json, jsonable(content))
+    if not ordered:
+        raise GyrocalError(f"{folder}: no recording could be validated ({len(skipped)} skipped)")
+    return 0
+
+
+def _write_json(path, content) -> None:
+    try:
+        Path(path).write_text(json.dumps(content, indent=2) + "\n")
+    except OSError as err:
+        raise GyrocalError(f"{path}: cannot write ({err.strerror or err})") from None
+
+
+def run(args) -> int:
+    if args.jobs < 1:
+        raise GyrocalError(f"--jobs must be >= 1, got {args.jobs}")
+    if args.reference and args.reference_file:
+        raise GyrocalError("give either --reference or --reference-file, not both")
+    file_ref = reference_from_files(args.reference_file) if args.reference_file else None
+    opts = {"span": args.reference, "file_ref": file_ref, "inject": args.inject_gyro_bias_dps,
+            "band": args.band_dps, "accel_coupling": args.accel_coupling, "no_mag": args.no_mag,
+            "plots": not args.no_plots, "progress": None if not args.no_progress else False}
+    if is_batch_folder(args.input):
+        opts["progress"] = False
+        return run_batch(args, opts)
+    opts["report_dir"] = None if args.no_report else str(args.report_dir or _default_report_dir(args.input))
+    out = validate_one(args.input, opts)
+    scores, ref_dps = out["scores"], np.asarray(out["reference_dps"])
+    print(f"reference: {out['reference']}; scored up to {out['scored_until_s']:.1f} s; band {args.band_dps} deg/s")
     print(f"{'':22s}{'X':>10s}{'Y':>10s}{'Z':>10s}")
-    print(f"{'Reference (deg/s)':22s}" + "".join(f"{v:10.3f}" for v in ref / DEG))
+    print(f"{'Reference (deg/s)':22s}" + "".join(f"{v:10.3f}" for v in ref_dps))
     print(f"{'RMS after conv.':22s}" + "".join(f"{scores[a]['rms_after_conv']:10.3f}" for a in "xyz"))
     print(f"{'Convergence (s)':22s}" + "".join(f"{scores[a]['conv_time_s']:10.1f}" for a in "xyz"))
     print(f"{'RMS last 60 s':22s}" + "".join(f"{scores[a]['rms_last']:10.3f}" for a in "xyz"))
-    out = {"reference_dps": (ref / DEG).tolist(), "reference": ref_desc, "scored_until_s": t_end - rec.t_s[0],
-           "band_dps": args.band_dps, "axes": scores, "samples_per_s": res.samples_per_s}
+    if out["report"]:
+        print(f"report: {Path(out['report']) / 'report.md'}")
     if args.json:
-        Path(args.json).write_text(json.dumps(out, indent=2) + "\n")
+        _write_json(args.json, {"reference_dps": out["reference_dps"], "reference": out["reference"],
+                                "scored_until_s": out["scored_until_s"], "band_dps": args.band_dps,
+                                "axes": scores, "samples_per_s": out["samples_per_s"]})
     return 0
