@@ -63,12 +63,13 @@ class CalibratorConfig:
     gyro_arw_dps_sqrt_hz: float = 0.02       # includes unmodelled errors (quantisation, timing)
     accel_vrw_m_s2_sqrt_hz: float = 0.02
     gyro_bias_tau_s: float = 3600.0
-    gyro_bias_rw_dps_sqrt_s: float = 0.005   # drift of the bias (temperature, instability)
+    gyro_bias_rw_dps_sqrt_s: float = 0.008   # drift of the bias (temperature, instability)
     accel_bias_tau_s: float = 3600.0
     accel_bias_rw_m_s2_sqrt_s: float = 0.001
     scale_tau_s: float = 36000.0
-    v_walk_rw_m_s_sqrt_s: float = 0.25       # walking speed changes
-    v_walk_turn_gain: float = 1.0            # extra v_walk noise while the walker turns
+    v_walk_rw_m_s_sqrt_s: float = 0.15       # walking speed changes
+    v_walk_turn_gain: float = 1.0            # extra v_walk noise from the turn-rate uncertainty
+    turn_rate_tau_s: float = 1.0             # averaging of the device's yaw rate (~ one stride)
     hard_iron_rw_uT_sqrt_s: float = 0.01
     field_rw_uT_sqrt_s: float = 0.02
     # constraint noise floors
@@ -78,6 +79,7 @@ class CalibratorConfig:
     accel_sigma_gain: float = 0.8
     accel_when_walking: bool = False
     mag_sigma_uT: float = 3.0
+    mag_mode: str = "heading"               # "vector" (3-D field) or "heading" (east component only)
     # evaluation before publishing
     publish_sigma_dps: float = 0.05
     publish_nis_max: float = 3.0
@@ -96,6 +98,7 @@ class _Epoch:
     Cw: np.ndarray = field(default_factory=lambda: np.zeros((3, 3)))
     Cf: np.ndarray = field(default_factory=lambda: np.zeros((3, 3)))
     fn: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    yaw_rad: float = 0.0  # integral of the nav-frame rate about down over the epoch
 
 
 class Calibrator:
@@ -243,6 +246,8 @@ class Calibrator:
         self._t0 = float(t[0])
         self._yaw_rate_ema = 0.0
         self._mag_ref_norm = None
+        self._mag_ok_ema = 1.0
+        self.n_mag_resets = 0
         self._initialized = True
 
     # ------------------------------------------------------------------ one epoch
@@ -259,10 +264,10 @@ class Calibrator:
         ms = self.motion.evaluate()
         C_nb = quat_to_dcm(self.q_nb)
 
-        # yaw rate of the walker (nav frame), smoothed, to loosen v_walk while turning
-        w_n = C_nb @ (blk[-1, 1:4] - self.bg)
-        a = min(1.0, ep.dt / 1.0)
-        self._yaw_rate_ema += a * (abs(w_n[2]) - self._yaw_rate_ema)
+        # the walker's turn rate: the device's rate about down, averaged over ~ one stride (signed)
+        if ep.dt > 0:
+            a = min(1.0, ep.dt / cfg.turn_rate_tau_s)
+            self._yaw_rate_ema += a * (ep.yaw_rad / ep.dt - self._yaw_rate_ema)
 
         def apply(name, z, H, R, gate=True, why="ok"):
             dx, rec = self.kf.update(t_end, name, z, H, R, gate=gate, reason_if_ok=why)
@@ -372,7 +377,12 @@ class Calibrator:
                     if fit is not None:
                         self._init_mag(fit, mag_sample, C_at)
             elif every2:
-                self._mag_update(mag_sample, C_at, t_end, apply, records)
+                ok = self._mag_update(mag_sample, C_at, t_end, apply, records)
+                self._mag_ok_ema += 0.02 * ((1.0 if ok else 0.0) - self._mag_ok_ema)
+                if self._mag_ok_ema < 0.3:
+                    # evaluated before use: a field model that the data keep rejecting is dropped
+                    # and learnt again from fresh data (heading uncertainty is widened again)
+                    self._drop_mag(t_end, records)
 
         # ---- evaluation and publishing ------------------------------------------------------
         bg_sig = self.kf.sigma(SL.gyro_bias)
@@ -428,6 +438,7 @@ class Calibrator:
         Cf = [0.0] * 9
         fn = [0.0, 0.0, 0.0]
         T = 0.0
+        yaw = 0.0
         vs = [0.0, 0.0, 0.0]
         vq = [0.0, 0.0, 0.0]
         mag_sample = None
@@ -486,6 +497,7 @@ class Calibrator:
             Cf[3] += c10 * axd; Cf[4] += c11 * ayd; Cf[5] += c12 * azd
             Cf[6] += c20 * axd; Cf[7] += c21 * ayd; Cf[8] += c22 * azd
             fn[0] += fN * dt; fn[1] += fE * dt; fn[2] += fD * dt
+            yaw += (c20 * gx + c21 * gy + c22 * gz) * dt
             T += dt
             vs[0] += vN; vs[1] += vE; vs[2] += vD
             vq[0] += vN * vN; vq[1] += vE * vE; vq[2] += vD * vD
@@ -506,7 +518,7 @@ class Calibrator:
         self._v_sq += vq
         self._v_n += len(rows)
         ep = _Epoch(T, np.array(C).reshape(3, 3), np.array(Cw).reshape(3, 3),
-                    np.array(Cf).reshape(3, 3), np.array(fn))
+                    np.array(Cf).reshape(3, 3), np.array(fn), yaw)
         return ep, mag_sample, q_at_mag
 
     def _gap(self, dt: float) -> None:
@@ -553,7 +565,14 @@ class Calibrator:
         Q[r] = (cfg.accel_vrw_m_s2_sqrt_hz * T) ** 2 * T / 3
         Q[bg] = (cfg.gyro_bias_rw_dps_sqrt_s * DEG) ** 2 * T
         Q[ba] = cfg.accel_bias_rw_m_s2_sqrt_s**2 * T
-        turn = cfg.v_walk_turn_gain * 1.3 * self._yaw_rate_ema
+        # v_walk turns with the walker: v <- Rz(yaw_rate T) v; the turn-rate error feeds the noise
+        ang = self._yaw_rate_ema * T
+        c, s_ = math.cos(ang), math.sin(ang)
+        Rz = np.array([[c, -s_, 0.0], [s_, c, 0.0], [0.0, 0.0, 1.0]])
+        self.v_walk = Rz @ self.v_walk
+        Phi[SL.v_walk, SL.v_walk] = Rz
+        speed = float(math.hypot(self.v_walk[0], self.v_walk[1]))
+        turn = cfg.v_walk_turn_gain * speed * (0.05 + 0.3 * abs(self._yaw_rate_ema))
         qvw = (cfg.v_walk_rw_m_s_sqrt_s**2 + turn**2) * T
         Q[SL.v_walk] = [qvw, qvw, 0.01**2 * T]
         if self.mag_ready:
@@ -608,6 +627,18 @@ class Calibrator:
         self._mag_ref_norm = fit.field_uT
         self._mag_ref_dip = B_d / fit.field_uT
         self.mag_ready = True
+        self._mag_ok_ema = 1.0
+
+    def _drop_mag(self, t_s: float, records: list) -> None:
+        records.append(UpdateRecord(t_s, "mag", (), (), math.nan, 0, (), False,
+                                    "mag model dropped: persistently rejected, relearning hard iron"))
+        self.mag_ready = False
+        self.mag_collector.clear()
+        self.kf.reset_block(SL.mag_hard_iron, np.zeros((3, 3)))
+        self.kf.reset_block(SL.mag_field, np.zeros((2, 2)))
+        self.kf.consider[SL.mag_hard_iron] = True
+        self.kf.consider[SL.mag_field] = True
+        self.n_mag_resets += 1
 
     def _rotate_nav(self, yaw: float) -> None:
         """Rotate the navigation frame about down by ``yaw`` (a new heading reference)."""
@@ -623,7 +654,7 @@ class Calibrator:
             T[sl, sl] = Rz
         self.kf.transform(T)
 
-    def _mag_update(self, m_b, C_nb, t_s, apply, records: list) -> None:
+    def _mag_update(self, m_b, C_nb, t_s, apply, records: list) -> bool:
         cfg = self.cfg
         m_n = np.array([self.field_nd[0], 0.0, self.field_nd[1]])
         m_pred = C_nb.T @ m_n + self.hard_iron
@@ -644,8 +675,13 @@ class Calibrator:
             records.append(UpdateRecord(t_s, "mag", tuple(z.tolist()), (math.nan,) * 3, math.nan, 3,
                                         (sig**2,) * 3, False,
                                         f"mag disturbed: |B| off by {d_norm:.1f} uT, dip by {d_dip:.1f} uT"))
-            return
-        apply("mag", z, H, np.full(3, sig**2))
+            return False
+        if cfg.mag_mode == "heading":
+            # keep only the component that a heading error creates: east in the nav frame
+            zn = C_nb @ z
+            Hn = C_nb @ H
+            return apply("mag", zn[1:2], Hn[1:2], np.array([sig**2]))
+        return apply("mag", z, H, np.full(3, sig**2))
 
     # ------------------------------------------------------------------ closed-loop injection
     def _inject(self, dx: np.ndarray) -> None:

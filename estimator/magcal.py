@@ -39,7 +39,7 @@ class HardIronCollector:
 
     def __init__(self, *, max_pairs: int = 900, min_pairs: int = 60, min_span_s: float = 8.0,
                  prior_sigma_uT: float = 300.0, max_horizontal_sigma_uT: float = 1.2,
-                 max_residual_uT: float = 4.0) -> None:
+                 max_residual_uT: float = 4.0, min_arc_spread: float = 0.25) -> None:
         self.m = np.zeros((max_pairs, 3))
         self.d = np.zeros((max_pairs, 3))
         self.t = np.zeros(max_pairs)
@@ -50,6 +50,10 @@ class HardIronCollector:
         self.prior_sigma = prior_sigma_uT
         self.max_h_sigma = max_horizontal_sigma_uT
         self.max_residual = max_residual_uT
+        self.min_arc_spread = min_arc_spread
+
+    def clear(self) -> None:
+        self.k = 0
 
     def add(self, t_s: float, m_b_uT: np.ndarray, down_b: np.ndarray) -> None:
         i = self.k % self.max_pairs
@@ -90,12 +94,19 @@ class HardIronCollector:
         dip_res = np.einsum("ij,ij->i", res, d) - x[4]
         resid = np.concatenate([B - B_mean, dip_res])
         rms = float(np.sqrt(np.mean(resid**2)))
-        sigma2 = max(rms, 0.3) ** 2
+        sigma2 = max(rms, 1.0) ** 2
         cov = sigma2 * np.linalg.inv(N)[:3, :3]
         d_mean = d.mean(axis=0)
         d_mean /= np.linalg.norm(d_mean) + 1e-12
         Pp = np.eye(3) - np.outer(d_mean, d_mean)
         h_sigma = float(np.sqrt(np.max(np.linalg.eigvalsh(Pp @ cov @ Pp))))
         if rms > self.max_residual or h_sigma > self.max_h_sigma or not (5.0 < B_mean < 200.0):
+            return None
+        # heading diversity: the field directions must cover a wide arc (>~200 deg of turning),
+        # otherwise the centre of a short arc is guesswork even when the residuals are small
+        u = res / B[:, None]
+        lam = np.sort(np.linalg.eigvalsh(np.cov(u.T)))[::-1]
+        cos2_dip = max(0.05, 1.0 - (x[4] / B_mean) ** 2)
+        if lam[1] < self.min_arc_spread * cos2_dip:
             return None
         return HardIronFit(h, cov, B_mean, float(x[4]), rms, n)

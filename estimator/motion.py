@@ -90,11 +90,17 @@ class MotionDetector:
         ac = np.fft.irfft((spec * spec.conj()).real, axis=0)[:n].sum(axis=1)
         ac = ac / (ac[0] + 1e-12)  # biased estimate: favours the shortest lag of equal peaks
         # the stride (two steps) is the device's period; natural strides last 0.8-1.45 s
-        lo, hi = int(0.75 * self.rate_hz), min(n - 2, int(1.45 * self.rate_hz))
+        lo, hi = int(0.75 * self.rate_hz), min(n - 2, int(1.7 * self.rate_hz))
         if hi <= lo + 2:
             return 0.0, 0.0
         seg = ac[lo:hi]
+        best = float(seg.max())
+        # the first local maximum close to the best one (a stride, not three steps)
         k = int(np.argmax(seg)) + lo
+        for i in range(1, len(seg) - 1):
+            if seg[i] >= seg[i - 1] and seg[i] >= seg[i + 1] and seg[i] >= 0.85 * best:
+                k = i + lo
+                break
         peak = float(ac[k]) * n / (n - k)
         # parabolic refinement of the lag
         if 0 < k < n - 1:
@@ -124,8 +130,11 @@ class MotionDetector:
             state = "static"
         elif gyro_std < q_g and acc_std < q_a:
             state = "quasi_static"
-        elif self._period_q >= self.walk_periodicity and acc_std >= self.walk_accel:
-            state = "walking"
+        elif (self._period_q >= self.walk_periodicity and acc_std >= self.walk_accel) or (
+            self._state == "walking" and self._period_q >= 0.6 * self.walk_periodicity
+            and acc_std >= 0.5 * self.walk_accel
+        ):
+            state = "walking"  # with hysteresis: a turn or a stumble does not end the walk
         else:
             state = "high_dynamics"
         self._state = state
