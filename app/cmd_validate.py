@@ -25,6 +25,7 @@ from .cmd_replay import config_from_args, dps_triplet, load_input, summary
 from .replay import replay_recording
 
 DEG = math.pi / 180.0
+STATIC_THROUGHOUT_S = 5.0  # a final reference period starting this close to the start covers it all
 
 
 def span(text: str):
@@ -101,7 +102,14 @@ def resolve_reference(rec, path, span_s=None, ref_files=None, inject_dps=None, *
         raise GyrocalError(f"{path}: no quasi-static reference period found at the end; "
                            "give one with --reference START:END or --reference-file F")
     a, b = periods[0]
-    return ref_of(a, b)[0] + inj, a, f"{a - rec.t_s[0]:.1f}-{b - rec.t_s[0]:.1f} s", (a, b)
+    desc = f"{a - rec.t_s[0]:.1f}-{b - rec.t_s[0]:.1f} s"
+    t_end = a
+    if span_s is None and a - rec.t_s[0] < STATIC_THROUGHOUT_S:
+        # Static from (almost) the start: nothing precedes the reference; score the whole recording
+        # against it, as a static calibration recording is checked.
+        t_end = float(rec.t_s[-1])
+        desc += " (static throughout: scored over the whole recording)"
+    return ref_of(a, b)[0] + inj, t_end, desc, (a, b)
 
 
 def _default_report_dir(path: str) -> Path:
@@ -160,7 +168,8 @@ def _batch_item(path: str, opts: dict):
     try:
         return validate_one(path, opts), None
     except GyrocalError as err:
-        return None, str(err).splitlines()[0]
+        why = str(err).splitlines()[0] if str(err) else type(err).__name__
+        return None, why[len(path) + 2:] if why.startswith(f"{path}: ") else why  # listed under its path
     except Exception as err:  # a reader or estimator failure on one file must not end the batch
         return None, f"internal error ({type(err).__name__}: {str(err).splitlines()[0] if str(err) else ''})"
 

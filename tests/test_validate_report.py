@@ -163,3 +163,14 @@ def test_bad_arguments_give_one_line_errors(walk, tmp_path, capsys):
     assert len(err) == 1 and "missing.csv" in err[0]
     assert main(["validate", str(walk), "--no-report", "--jobs", "0"]) == 2
     assert "--jobs" in capsys.readouterr().err
+
+
+@pytest.mark.skipif(not TYREX.is_dir(), reason="shared Tyrex data not present")
+def test_static_throughout_recording_is_scored_over_all_of_it(tmp_path, capsys):
+    j = tmp_path / "s.json"
+    assert main(["validate", str(TYREX / "calib_gyr_Nexus5_d1"), "--no-progress", "--no-report",
+                 "--json", str(j)]) == 0
+    out = json.loads(j.read_text())
+    assert "static throughout" in out["reference"]
+    assert out["scored_until_s"] > 20.0  # the whole 21.3 s file, not the 0.5 s before its reference
+    np.testing.assert_allclose(out["reference_dps"], [0.667, 0.006, 4.287], atol=0.02)  # SOURCE.md
