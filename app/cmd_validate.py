@@ -197,7 +197,7 @@ def batch_entries(folder: Path) -> list[Path]:
 
 
 def run_batch(args, opts: dict) -> int:
-    from .report import context_table_lines, jsonable, write_batch_summary
+    from .report import context_summary, context_table_lines, jsonable, write_batch_summary
 
     folder = Path(args.input)
     entries = batch_entries(folder)
@@ -250,8 +250,6 @@ def run_batch(args, opts: dict) -> int:
         print(f"  {r['name'][:40]:40s} {str(r['context'] or '-'):10s} conv {conv} | rms {rms} | last60 {last}")
     for p, why in skipped:
         print(f"  skipped {p}: {why}")
-    from .report import context_summary
-
     if ordered:
         print("Table IV: RMS per axis per context (deg/s)")
         for line in context_table_lines(context_summary(ordered)):
@@ -263,9 +261,7 @@ def run_batch(args, opts: dict) -> int:
         print(f"report: {root / 'summary.md'}")
     if args.json:
         if content is None:
-            from .report import context_summary as cs
-
-            content = {"source": str(folder), "band_dps": args.band_dps, "contexts": cs(ordered),
+            content = {"source": str(folder), "band_dps": args.band_dps, "contexts": context_summary(ordered),
                        "recordings": [{k: r[k] for k in ("name", "context", "reference", "axes")} for r in ordered],
                        "skipped": [{"path": p, "reason": why} for p, why in skipped]}
         _write_json(args.json, jsonable(content))

@@ -29,6 +29,7 @@ __all__ = ["jsonable", "write_report", "plot_bias", "plot_timeline", "table_iii_
            "context_table_lines", "write_batch_summary"]
 
 DEG = math.pi / 180.0
+RECORDING_KEYS = ("name", "context", "reference", "reference_dps", "axes", "report")
 MOTION_COLOURS = {"static": "#2ca02c", "quasi_static": "#98df8a", "walking": "#1f77b4",
                   "high_dynamics": "#d62728"}
 
@@ -300,8 +301,7 @@ def write_batch_summary(folder, *, source: str, results: list[dict], skipped: li
     folder = Path(folder)
     ctx = context_summary(results)
     content = {"source": source, "band_dps": band_dps, "contexts": ctx,
-               "recordings": [{k: r[k] for k in ("name", "context", "reference", "reference_dps", "axes", "report") if k in r}
-                              for r in results],
+               "recordings": [{k: r[k] for k in RECORDING_KEYS if k in r} for r in results],
                "skipped": [{"path": p, "reason": why} for p, why in skipped]}
     md = [f"# Batch validation: {source}", "", f"{len(results)} recording(s) validated, {len(skipped)} skipped; "
           f"convergence band {band_dps} deg/s.", "", "## Table IV: RMS per axis per context", ""]
@@ -312,7 +312,8 @@ def write_batch_summary(folder, *, source: str, results: list[dict], skipped: li
     sources = sorted({r["reference"] for r in results})
     if len(sources) == 1:
         md += [f"Reference: {sources[0]}.", ""]
-    md += ["| recording | context | reference (deg/s) | RMS after conv. X | Y | Z | conv. X (s) | Y | Z |",
+    md += ["| recording | context | reference (deg/s) | RMS after conv. X | Y | Z "
+           "| conv. X (s) | Y | Z |",
            "|---|---|---|---:|---:|---:|---:|---:|---:|"]
     for r in results:
         rel = Path(r["report"]).name if r.get("report") else None
