@@ -46,7 +46,8 @@ class CalibratorConfig:
     """One configuration for every context (no per-context tuning). Units in the names."""
 
     latitude_deg: float = 45.0
-    epoch_s: float = 0.1
+    epoch_s: float = 0.1                     # output epoch (estimates are written at 10 Hz)
+    filter_every: int = 2                    # propagation, detection and updates every 2nd epoch (5 Hz)
     accel_coupling: str = "tight"            # "tight" (specific force) or "loose" (roll/pitch)
     use_mag: bool = True
     use_stride: bool = True                  # beyond the paper: stride displacement constraint
@@ -229,6 +230,7 @@ class Calibrator:
         self.kf.consider[SL.mag_hard_iron] = True
         self.kf.consider[SL.mag_field] = True
         self.motion = MotionDetector(rate, self.g)
+        self._setup_propagation()
         self.mag_collector = HardIronCollector()
         self._t_epoch_end = float(t[0]) + cfg.epoch_s
         self._last_t = float(t[0]) - self._nominal_dt
@@ -248,6 +250,9 @@ class Calibrator:
         self._mag_ref_norm = None
         self._mag_ok_ema = 1.0
         self.n_mag_resets = 0
+        self._ep_acc = None
+        self._pending_mag = None
+        self._last_motion = None
         self._initialized = True
 
     # ------------------------------------------------------------------ one epoch
@@ -259,9 +264,25 @@ class Calibrator:
         active: list[str] = []
         ep, mag_sample, q_at_mag = self._mechanize(blk)
         t_end = self._last_t
-        self._propagate(ep)
         self.motion.push(blk[:, 4:7], blk[:, 1:4] - self.bg)
+        if mag_sample is not None:
+            self._pending_mag = (mag_sample, q_at_mag)
+        acc = self._ep_acc
+        if acc is None:
+            self._ep_acc = acc = ep
+        else:
+            acc.dt += ep.dt; acc.C += ep.C; acc.Cw += ep.Cw; acc.Cf += ep.Cf; acc.fn += ep.fn
+            acc.yaw_rad += ep.yaw_rad
+        if self._epoch_counter % cfg.filter_every != 0:
+            return self._state_out(t_end, self._last_motion, (), ())
+        self._ep_acc = None
+        ep = acc
+        if self._pending_mag is not None:
+            mag_sample, q_at_mag = self._pending_mag
+            self._pending_mag = None
+        self._propagate(ep)
         ms = self.motion.evaluate()
+        self._last_motion = ms
         C_nb = quat_to_dcm(self.q_nb)
 
         # the walker's turn rate: the device's rate about down, averaged over ~ one stride (signed)
@@ -281,8 +302,8 @@ class Calibrator:
             return dx is not None
 
         state = ms.state
-        every4 = self._epoch_counter % 2 == 0  # 5 Hz pseudo-observations
-        every2 = True  # 10 Hz accelerometer and magnetometer
+        every4 = True  # 5 Hz pseudo-observations (every filter epoch)
+        every2 = True  # 5 Hz accelerometer and magnetometer
         I3 = np.eye(3)
 
         # ---- level 1: windows (stride / anchor) ----------------------------------------
@@ -372,7 +393,7 @@ class Calibrator:
             if not self.mag_ready:
                 if every2:
                     self.mag_collector.add(t_end, mag_sample, C_at[2, :])
-                if self._epoch_counter % 10 == 0:
+                if self._epoch_counter % 10 == 0:  # once a second
                     fit = self.mag_collector.fit()
                     if fit is not None:
                         self._init_mag(fit, mag_sample, C_at)
@@ -396,25 +417,31 @@ class Calibrator:
             if consistent and bg_sig[ax] < cfg.publish_sigma_dps * DEG and state != "high_dynamics":
                 self._published[ax] = True
                 self._published_bias[ax] = float(self.bg[ax])
-        C_nb = quat_to_dcm(self.q_nb)
+        return self._state_out(t_end, ms, tuple(active), tuple(records), bg_sig)
+
+    def _state_out(self, t_end, ms, active, records, bg_sig=None) -> CalibrationState:
+        if bg_sig is None:
+            bg_sig = self.kf.sigma(SL.gyro_bias)
+        bg = self.bg.tolist()
+        sig = bg_sig.tolist()
         return CalibrationState(
             t_s=t_end,
-            gyro_bias_rad_s=(float(self.bg[0]), float(self.bg[1]), float(self.bg[2])),
-            gyro_bias_sigma_rad_s=(float(bg_sig[0]), float(bg_sig[1]), float(bg_sig[2])),
-            gyro_scale=(float(self.sg[0]), float(self.sg[1]), float(self.sg[2])),
-            gyro_scale_sigma=tuple(float(v) for v in self.kf.sigma(SL.gyro_scale)),
-            accel_bias_m_s2=(float(self.ba[0]), float(self.ba[1]), float(self.ba[2])),
-            q_nb=tuple(float(v) for v in self.q_nb),
-            pos_n_m=tuple(float(v) for v in self.r_n),
-            vel_n_m_s=tuple(float(v) for v in self.v_n),
-            motion=state,
-            active=tuple(active),
+            gyro_bias_rad_s=(bg[0], bg[1], bg[2]),
+            gyro_bias_sigma_rad_s=(sig[0], sig[1], sig[2]),
+            gyro_scale=tuple(self.sg.tolist()),
+            gyro_scale_sigma=tuple(self.kf.sigma(SL.gyro_scale).tolist()),
+            accel_bias_m_s2=tuple(self.ba.tolist()),
+            q_nb=tuple(self.q_nb),
+            pos_n_m=tuple(self.r_n),
+            vel_n_m_s=tuple(self.v_n),
+            motion=ms.state if ms is not None else "high_dynamics",
+            active=active,
             published=tuple(self._published),
             published_bias_rad_s=tuple(self._published_bias),
             mag_calibrated=self.mag_ready,
-            mag_hard_iron_uT=tuple(float(v) for v in self.hard_iron) if self.mag_ready else None,
-            stride_period_s=ms.stride_period_s,
-            records=tuple(records),
+            mag_hard_iron_uT=tuple(self.hard_iron.tolist()) if self.mag_ready else None,
+            stride_period_s=ms.stride_period_s if ms is not None else 0.0,
+            records=records,
         )
 
     # ------------------------------------------------------------------ mechanization
@@ -433,6 +460,7 @@ class Calibrator:
         last_t = self._last_t
         nominal = self._nominal_dt
         max_dt = 5.0 * nominal
+        scale = self.cfg.learn_scale_factors
         C = [0.0] * 9
         Cw = [0.0] * 9
         Cf = [0.0] * 9
@@ -477,30 +505,26 @@ class Calibrator:
             fN = c00 * ax + c01 * ay + c02 * az
             fE = c10 * ax + c11 * ay + c12 * az
             fD = c20 * ax + c21 * ay + c22 * az
-            # velocity: specific force + gravity - Coriolis
-            aN = fN - 2 * (wE * vD - wD * vE)
-            aE = fE - 2 * (wD * vN - wN * vD)
-            aD = fD + g - 2 * (wN * vE - wE * vN)
-            nN = vN + aN * dt; nE = vE + aE * dt; nD = vD + aD * dt
+            # velocity: specific force + gravity (Coriolis, ~1e-4 m/s^2, is added once per epoch)
+            nN = vN + fN * dt; nE = vE + fE * dt; nD = vD + (fD + g) * dt
             rN += 0.5 * (vN + nN) * dt; rE += 0.5 * (vE + nE) * dt; rD += 0.5 * (vD + nD) * dt
             vN, vE, vD = nN, nE, nD
             # epoch integrals for the covariance propagation
             C[0] += c00 * dt; C[1] += c01 * dt; C[2] += c02 * dt
             C[3] += c10 * dt; C[4] += c11 * dt; C[5] += c12 * dt
             C[6] += c20 * dt; C[7] += c21 * dt; C[8] += c22 * dt
-            gxd, gyd, gzd = row[1] * dt, row[2] * dt, row[3] * dt
-            Cw[0] += c00 * gxd; Cw[1] += c01 * gyd; Cw[2] += c02 * gzd
-            Cw[3] += c10 * gxd; Cw[4] += c11 * gyd; Cw[5] += c12 * gzd
-            Cw[6] += c20 * gxd; Cw[7] += c21 * gyd; Cw[8] += c22 * gzd
-            axd, ayd, azd = row[4] * dt, row[5] * dt, row[6] * dt
-            Cf[0] += c00 * axd; Cf[1] += c01 * ayd; Cf[2] += c02 * azd
-            Cf[3] += c10 * axd; Cf[4] += c11 * ayd; Cf[5] += c12 * azd
-            Cf[6] += c20 * axd; Cf[7] += c21 * ayd; Cf[8] += c22 * azd
+            if scale:  # integrals of C diag(omega) and C diag(f): only while scale factors are learnt
+                gxd, gyd, gzd = row[1] * dt, row[2] * dt, row[3] * dt
+                Cw[0] += c00 * gxd; Cw[1] += c01 * gyd; Cw[2] += c02 * gzd
+                Cw[3] += c10 * gxd; Cw[4] += c11 * gyd; Cw[5] += c12 * gzd
+                Cw[6] += c20 * gxd; Cw[7] += c21 * gyd; Cw[8] += c22 * gzd
+                axd, ayd, azd = row[4] * dt, row[5] * dt, row[6] * dt
+                Cf[0] += c00 * axd; Cf[1] += c01 * ayd; Cf[2] += c02 * azd
+                Cf[3] += c10 * axd; Cf[4] += c11 * ayd; Cf[5] += c12 * azd
+                Cf[6] += c20 * axd; Cf[7] += c21 * ayd; Cf[8] += c22 * azd
             fn[0] += fN * dt; fn[1] += fE * dt; fn[2] += fD * dt
             yaw += (c20 * gx + c21 * gy + c22 * gz) * dt
             T += dt
-            vs[0] += vN; vs[1] += vE; vs[2] += vD
-            vq[0] += vN * vN; vq[1] += vE * vE; vq[2] += vD * vD
             if row[7] == row[7]:  # a new magnetometer reading (not NaN)
                 mag_sample = np.array(row[7:10])
                 q_at_mag = (w, x, y, z)
@@ -509,14 +533,17 @@ class Calibrator:
         else:
             q = (w, x, y, z)
         self.q_nb = quat_normalize(q)
-        self.v_n = [vN, vE, vD]
+        # Coriolis over the epoch, -2 omega_ie x v (first order; the position term is negligible)
+        cN, cE, cD = -2 * (wE * vD - wD * vE) * T, -2 * (wD * vN - wN * vD) * T, -2 * (wN * vE - wE * vN) * T
+        self.v_n = [vN + cN, vE + cE, vD + cD]
         self.r_n = [rN, rE, rD]
         self._last_t = last_t
         self.n_samples += len(rows)
         # velocity spread over the current window (for the pseudo-velocity R)
-        self._v_sum += vs
-        self._v_sq += vq
-        self._v_n += len(rows)
+        # velocity spread over the current window (pseudo-velocity R), from the epoch-end values
+        self._v_sum += (vN, vE, vD)
+        self._v_sq += (vN * vN, vE * vE, vD * vD)
+        self._v_n += 1
         ep = _Epoch(T, np.array(C).reshape(3, 3), np.array(Cw).reshape(3, 3),
                     np.array(Cf).reshape(3, 3), np.array(fn), yaw)
         return ep, mag_sample, q_at_mag
@@ -531,54 +558,67 @@ class Calibrator:
 
     # ------------------------------------------------------------------ covariance propagation
     def _propagate(self, ep: _Epoch) -> None:
+        """P <- Phi P Phi^T + Q over one filter epoch, Phi from the epoch integrals (first order in
+        the epoch, with the second-order coupling of the bias into velocity and position)."""
         cfg = self.cfg
         T = ep.dt
         if T <= 0:
             return
-        n = N_STATES
-        Phi = np.eye(n)
+        Phi = self._Phi
+        Phi[:] = self._I
         Fn = skew(ep.fn)  # integral of [f_n x]
         Wie = skew(self.w_ie_n) * T
         a, v, r = SL.att, SL.vel, SL.pos
         bg, ba, sg, sa = SL.gyro_bias, SL.accel_bias, SL.gyro_scale, SL.accel_scale
         Phi[a, a] -= Wie
         Phi[a, bg] = -ep.C
-        Phi[a, sg] = -ep.Cw
         Phi[v, a] = -Fn
         Phi[v, v] -= 2.0 * Wie
         Phi[v, ba] = -ep.C
-        Phi[v, sa] = -ep.Cf
         Phi[v, bg] = 0.5 * Fn @ ep.C
-        Phi[v, sg] = 0.5 * Fn @ ep.Cw
-        Phi[r, v] = np.eye(3) * T
+        Phi[r, v] = self._I3 * T
         Phi[r, a] = -0.5 * Fn * T
         Phi[r, ba] = -0.5 * ep.C * T
-        eg = math.exp(-T / cfg.gyro_bias_tau_s)
-        ea = math.exp(-T / cfg.accel_bias_tau_s)
-        es = math.exp(-T / cfg.scale_tau_s)
-        for sl, e in ((bg, eg), (ba, ea), (sg, es), (sa, es)):
-            idx = np.arange(sl.start, sl.stop)
-            Phi[idx, idx] = e
-        Q = np.zeros(n)
-        Q[a] = (cfg.gyro_arw_dps_sqrt_hz * DEG) ** 2 * T
-        Q[v] = cfg.accel_vrw_m_s2_sqrt_hz**2 * T
-        Q[r] = (cfg.accel_vrw_m_s2_sqrt_hz * T) ** 2 * T / 3
-        Q[bg] = (cfg.gyro_bias_rw_dps_sqrt_s * DEG) ** 2 * T
-        Q[ba] = cfg.accel_bias_rw_m_s2_sqrt_s**2 * T
+        if cfg.learn_scale_factors:
+            Phi[a, sg] = -ep.Cw
+            Phi[v, sa] = -ep.Cf
+            Phi[v, sg] = 0.5 * Fn @ ep.Cw
+        d = self._gm_idx
+        Phi[d, d] = np.repeat([math.exp(-T / cfg.gyro_bias_tau_s), math.exp(-T / cfg.accel_bias_tau_s),
+                               math.exp(-T / cfg.scale_tau_s), math.exp(-T / cfg.scale_tau_s)], 3)
         # v_walk turns with the walker: v <- Rz(yaw_rate T) v; the turn-rate error feeds the noise
         ang = self._yaw_rate_ema * T
         c, s_ = math.cos(ang), math.sin(ang)
         Rz = np.array([[c, -s_, 0.0], [s_, c, 0.0], [0.0, 0.0, 1.0]])
         self.v_walk = Rz @ self.v_walk
         Phi[SL.v_walk, SL.v_walk] = Rz
-        speed = float(math.hypot(self.v_walk[0], self.v_walk[1]))
+        speed = math.hypot(float(self.v_walk[0]), float(self.v_walk[1]))
         turn = cfg.v_walk_turn_gain * speed * (0.05 + 0.3 * abs(self._yaw_rate_ema))
         qvw = (cfg.v_walk_rw_m_s_sqrt_s**2 + turn**2) * T
-        Q[SL.v_walk] = [qvw, qvw, 0.01**2 * T]
-        if self.mag_ready:
-            Q[SL.mag_hard_iron] = cfg.hard_iron_rw_uT_sqrt_s**2 * T
-            Q[SL.mag_field] = cfg.field_rw_uT_sqrt_s**2 * T
-        self.kf.propagate(Phi, np.diag(Q))
+        Q = self._Qrate * T
+        Q[SL.v_walk] = (qvw, qvw, 0.01**2 * T)
+        if not self.mag_ready:
+            Q[SL.mag_hard_iron] = 0.0
+            Q[SL.mag_field] = 0.0
+        P = Phi @ self.kf.P @ Phi.T
+        P[self._diag] += Q
+        self.kf.P = 0.5 * (P + P.T)
+
+    def _setup_propagation(self) -> None:
+        cfg = self.cfg
+        self._I = np.eye(N_STATES)
+        self._I3 = np.eye(3)
+        self._Phi = np.eye(N_STATES)
+        self._diag = np.diag_indices(N_STATES)
+        self._gm_idx = np.r_[SL.gyro_bias, SL.accel_bias, SL.gyro_scale, SL.accel_scale]
+        q = np.zeros(N_STATES)  # continuous-time noise rates (per second)
+        q[SL.att] = (cfg.gyro_arw_dps_sqrt_hz * DEG) ** 2
+        q[SL.vel] = cfg.accel_vrw_m_s2_sqrt_hz**2
+        q[SL.gyro_bias] = (cfg.gyro_bias_rw_dps_sqrt_s * DEG) ** 2
+        q[SL.accel_bias] = cfg.accel_bias_rw_m_s2_sqrt_s**2
+        q[SL.mag_hard_iron] = cfg.hard_iron_rw_uT_sqrt_s**2
+        q[SL.mag_field] = cfg.field_rw_uT_sqrt_s**2
+        self._Qrate = q
 
     # ------------------------------------------------------------------ constraints helpers
     def _start_window(self, kind: str, t_s: float) -> None:
@@ -586,7 +626,7 @@ class Calibrator:
         self.kf.clone(SL.r_clone, SL.pos)
         self._window_kind = kind
         self._window_t0 = t_s
-        if self._v_n > 1:
+        if self._v_n > 2:
             mean = self._v_sum / self._v_n
             var = np.maximum(self._v_sq / self._v_n - mean**2, 0.0)
             self._v_std = float(np.sqrt(var[:2].sum()))

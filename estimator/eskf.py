@@ -54,33 +54,39 @@ class ErrorStateFilter:
         Returns (dx or None when rejected, record)."""
         z = np.asarray(z, dtype=float).reshape(-1)
         m = z.shape[0]
-        Rm = np.diag(R) if np.ndim(R) == 1 else np.asarray(R, dtype=float)
+        R = np.asarray(R, dtype=float)
         PHt = self.P @ H.T
-        S = H @ PHt + Rm
-        try:
-            Sinv_z = np.linalg.solve(S, z)
-        except np.linalg.LinAlgError:
-            rec = UpdateRecord(t_s, name, tuple(z.tolist()), tuple(np.diag(S).tolist()), math.inf, m,
-                               tuple(np.diag(Rm).tolist()), False, "singular innovation covariance")
-            return None, rec
-        nis = float(z @ Sinv_z)
+        S = H @ PHt
+        if R.ndim == 1:
+            S[np.diag_indices(m)] += R
+            R_diag = tuple(R.tolist())
+        else:
+            S += R
+            R_diag = tuple(np.diag(R).tolist())
         S_diag = tuple(np.diag(S).tolist())
-        R_diag = tuple(np.diag(Rm).tolist())
+        try:
+            Sinv = np.linalg.inv(S)
+        except np.linalg.LinAlgError:
+            return None, UpdateRecord(t_s, name, tuple(z.tolist()), S_diag, math.inf, m, R_diag, False,
+                                      "singular innovation covariance")
+        Sz = Sinv @ z
+        nis = float(z @ Sz)
         limit = CHI2_999.get(m, 3.0 * m + 10.0)
         if gate and not (nis <= limit):
             return None, UpdateRecord(t_s, name, tuple(z.tolist()), S_diag, nis, m, R_diag, False,
                                       f"gate: NIS {nis:.1f} > {limit:.1f}")
-        K = np.linalg.solve(S, PHt.T).T  # P H^T S^-1 (S symmetric)
         if self.consider.any() and (self.P[self.consider, self.consider] > 0).any():
             # Schmidt consider states: carried with their uncertainty, not corrected -> Joseph form
+            K = PHt @ Sinv
             K[self.consider, :] = 0.0
             dx = K @ z
             A = self._I - K @ H
+            Rm = np.diag(R) if R.ndim == 1 else R
             P = A @ self.P @ A.T + K @ Rm @ K.T
+            self.P = 0.5 * (P + P.T)
         else:
-            dx = K @ z
-            P = self.P - K @ PHt.T  # optimal-gain form, P - K S K^T
-        self.P = 0.5 * (P + P.T)
+            dx = PHt @ Sz
+            self.P = self.P - (PHt @ Sinv) @ PHt.T  # optimal gain: P - K S K^T (symmetrised per epoch)
         return dx, UpdateRecord(t_s, name, tuple(z.tolist()), S_diag, nis, m, R_diag, True, reason_if_ok)
 
     # --- structural edits -------------------------------------------------------------------

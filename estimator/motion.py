@@ -11,6 +11,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import math
+
 import numpy as np
 
 __all__ = ["MotionDetector", "MotionStats"]
@@ -114,9 +116,12 @@ class MotionDetector:
     def evaluate(self) -> MotionStats:
         ns = min(self.n_short, max(2, self.count))
         short = self.buf[-ns:]
-        gyro_std = float(np.sqrt((short[:, 1:].var(axis=0)).sum()))
-        acc_std = float(short[:, 0].std())
-        acc_dev = float(abs(short[:, 0].mean() - self.g))
+        mean = short.sum(axis=0) / ns
+        var = np.einsum("ij,ij->j", short, short) / ns - mean * mean
+        var = np.maximum(var, 0.0).tolist()
+        gyro_std = math.sqrt(var[1] + var[2] + var[3])
+        acc_std = math.sqrt(var[0])
+        acc_dev = abs(float(mean[0]) - self.g)
         if self.count >= self.n and self._period_age >= self.rate_hz * 0.25:
             self._stride, self._period_q = self._periodicity()
             self._period_age = 0
