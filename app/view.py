@@ -124,7 +124,8 @@ class ViewModel:
                          f"{r['nis']:.2f} ({r['dof']}) | {R} | {verdict} ({r['n_accepted']}/{r['n_rejected']}) |")
         return "\n".join(lines)
 
-    def status_markdown(self, pipe: Pipeline | None, recording: str | None, inject_dps, error: str | None) -> str:
+    def status_markdown(self, pipe: Pipeline | None, recording: str | None, inject_dps, error: str | None,
+                        backlog: int = 0) -> str:
         s = self.state
         lines = []
         if pipe is not None:
@@ -146,7 +147,7 @@ class ViewModel:
             lines.append("**motion** waiting for data")
         if any(inject_dps):
             lines.append(f"**injected** {inject_dps[0]:g}, {inject_dps[1]:g}, {inject_dps[2]:g} deg/s")
-        lines.append(f"**recording** {recording or 'off'}")
+        lines.append(f"**recording** {recording or 'off'}" + (f" · backlog {backlog}" if backlog else ""))
         if error:
             lines.append(f"**error** {error}")
         return "  \n".join(lines)
@@ -329,8 +330,9 @@ class BenchView:
                 active = set(s.active)
                 for c, box in self.cb.items():
                     box.value = c in active
+            backlog = self._rec_listener.backlog if self._rec_listener is not None else 0
             self.md_status.content = self.model.status_markdown(
-                self.pipe, str(rec.path) if rec is not None else None, self._inject(), self.error)
+                self.pipe, str(rec.path) if rec is not None else None, self._inject(), self.error, backlog)
             self.md_constraints.content = self.model.constraint_markdown()
             self.marker.content = self._marker_html()
         if plot:

@@ -128,6 +128,15 @@ def test_view_server_on_live_pipeline(tmp_path, monkeypatch):
         # controls act on the pipeline
         view.inject_bias((1.0, 2.0, 3.0))
         assert pipe.inject_gyro_bias_dps == (1.0, 2.0, 3.0)
+        # an unwritable folder: the view shows the error, the calibration goes on
+        (tmp_path / "afile").write_text("x")
+        view.record_dir = tmp_path / "afile" / "sub"
+        n0 = pipe.stats.samples
+        assert view.toggle_recording() is None and "cannot create" in view.error
+        view.render(plot=False)
+        assert "**error**" in view.md_status.content and "afile" in view.md_status.content
+        time.sleep(0.3)
+        assert pipe.stats.samples > n0 and pipe.running
         saved = view.save_calibration()
         assert saved is not None and saved.startswith(str(tmp_path / "config")), view.error
         view.paused = True
