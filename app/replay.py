@@ -135,10 +135,11 @@ def write_estimates_csv(path, res: ReplayResult) -> None:
     """The estimates CSV contract (design.md): rad/s, one row per epoch (20 per second of data)."""
     with open(path, "w", encoding="utf-8", newline="\n") as f:
         f.write(",".join(ESTIMATE_COLUMNS) + "\n")
-        for k in range(res.t_s.shape[0]):
-            b, s, sc, p = res.bias_rad_s[k], res.sigma_rad_s[k], res.scale[k], res.published[k]
+        t = res.t_s.tolist()
+        b, sg, sc, p = res.bias_rad_s.tolist(), res.sigma_rad_s.tolist(), res.scale.tolist(), res.published.tolist()
+        for k in range(len(t)):
             f.write(
-                f"{res.t_s[k]!r},{b[0]!r},{b[1]!r},{b[2]!r},{s[0]!r},{s[1]!r},{s[2]!r},"
-                f"{sc[0]!r},{sc[1]!r},{sc[2]!r},{int(p[0])},{int(p[1])},{int(p[2])},"
+                f"{t[k]!r},{b[k][0]!r},{b[k][1]!r},{b[k][2]!r},{sg[k][0]!r},{sg[k][1]!r},{sg[k][2]!r},"
+                f"{sc[k][0]!r},{sc[k][1]!r},{sc[k][2]!r},{int(p[k][0])},{int(p[k][1])},{int(p[k][2])},"
                 f"{res.motion[k]},{res.active[k]},{int(res.mag_calibrated[k])}\n"
             )

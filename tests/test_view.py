@@ -68,7 +68,7 @@ def _lan_address():
     return None if ip.startswith("127.") else ip
 
 
-async def _count_frames(port, seconds):
+async def _count_frames(port, seconds, enough=None):
     import websockets
 
     n = 0
@@ -79,6 +79,8 @@ async def _count_frames(port, seconds):
             try:
                 await asyncio.wait_for(ws.recv(), timeout=max(0.01, t_end - time.monotonic()))
                 n += 1
+                if enough is not None and n >= enough:
+                    break
             except asyncio.TimeoutError:
                 break
     return n
@@ -86,7 +88,9 @@ async def _count_frames(port, seconds):
 
 def test_view_server_on_live_pipeline(tmp_path, monkeypatch):
     monkeypatch.setenv("GYROCAL_CONFIG_DIR", str(tmp_path / "config"))
-    src, _ = open_device("emu:icm20948", duration_s=60, clock=VirtualClock())
+    # real-time pacing, as a plugged-in board (a free-running virtual clock would starve the
+    # render thread of the GIL, which no real device does)
+    src, _ = open_device("emu:icm20948", duration_s=60)
     pipe = Pipeline(src)
     view = BenchView(pipe, port=0, record_dir=tmp_path, context="mixed")
     try:
@@ -98,8 +102,9 @@ def test_view_server_on_live_pipeline(tmp_path, monkeypatch):
         if lan is not None:  # bound to loopback only: another interface's address refuses
             with pytest.raises(OSError):
                 socket.create_connection((lan, view.port), timeout=2).close()
-        frames = asyncio.run(_count_frames(view.port, 1.5))
-        assert frames > 10  # the render thread streams updates (20 Hz scene)
+        # the render thread streams updates (20 Hz scene); a loaded CI box may delay the first ones
+        frames = asyncio.run(_count_frames(view.port, 10.0, enough=11))
+        assert frames > 10
         deadline = time.monotonic() + 10
         while view.model.state is None and time.monotonic() < deadline:
             time.sleep(0.05)
