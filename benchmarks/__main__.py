@@ -43,6 +43,71 @@ def tyrex_table() -> None:
         print(f"{name:12s} | {rms[0]:9.3f}{rms[1]:7.3f}{rms[2]:7.3f} | {andr[0]:9.3f}{andr[1]:7.3f}{andr[2]:7.3f} | {sps:9.0f}")
 
 
+def real_recordings():
+    """(label, path, reference_rad_s) for every shared real recording with a reference: the Tyrex
+    walks against the same phone's static recordings, the others against their own static periods
+    (found by the reference detector, as `gyrocal validate` does)."""
+    from app.io import load_recording
+    from estimator.reference import detect_static_periods, reference_bias
+
+    def own_reference(rec):
+        periods = detect_static_periods(rec.t_s, rec.gyro_rad_s, rec.accel_m_s2)
+        if not periods:
+            return None
+        w = [(b - a) for a, b in periods]
+        means = [reference_bias(rec.t_s, rec.gyro_rad_s, a, b)[0] for a, b in periods]
+        return np.average(means, axis=0, weights=w)
+
+    out = []
+    if TYREX.exists():
+        refs = []
+        for name in ("calib_gyr_Nexus5_d1", "calib_acc_Nexus5_d1"):
+            r = own_reference(load_recording(TYREX / name))
+            if r is not None:
+                refs.append(r)
+        ref = np.mean(refs, axis=0)
+        for name in ("Texting", "Phoning", "Swinging", "FrontPocket", "BackPocket"):
+            out.append((f"tyrex {name}", TYREX / f"Thibaud_Nexus5_NoDist_{name}", ref))
+    others = [p for p in sorted(SHARED.glob("xio-*/*")) + sorted(SHARED.glob("mobgap-*/*/*/*.csv"))
+              if p.is_dir() or p.suffix.lower() == ".csv"]
+    for p in others:
+        try:
+            rec = load_recording(p)
+        except Exception:  # not a recording (e.g. metadata): skip
+            continue
+        ref = own_reference(rec)
+        if ref is not None:
+            out.append((f"{p.parent.name}/{p.name}"[-28:], p, ref))
+    return out
+
+
+def anchors_table() -> None:
+    from app.cmd_compare import compare_recording
+    from app.io import load_recording
+
+    print("\nReal recordings: RMS of each method's estimate over the last 60 s against the reference "
+          "(deg/s, x/y/z; from zero initial bias)")
+    rows = real_recordings()
+    methods = None
+    for label, path, ref in rows:
+        rec = load_recording(path)
+        res = compare_recording(rec, ref)
+        if methods is None:
+            methods = list(res)
+            print(f"{'recording':28s} " + " ".join(f"{m:>20s}" for m in methods) + "   best")
+        cells, worst = [], {}
+        for m in methods:
+            ax = res.get(m)
+            if ax is None:
+                cells.append(f"{'-':>20s}")
+                continue
+            v = [ax[a]["rms_last_deg_s"] for a in "xyz"]
+            worst[m] = max(v)
+            cells.append(f"{v[0]:6.2f}/{v[1]:4.2f}/{v[2]:4.2f}".rjust(20))
+        best = min(worst, key=worst.get)
+        print(f"{label:28s} " + " ".join(cells) + f"   {best}")
+
+
 def speed_table() -> None:
     from estimator.calibrator import run_calibrator
     from estimator.sim import simulate_walk
@@ -91,6 +156,7 @@ def main() -> None:
     print(f"worst convergence {np.nanmax(conv):.1f} s (target <= 60), {nconv} axis(es) not converged; "
           f"worst RMS {np.nanmax(rms):.3f} deg/s (target <= 0.10), mean {np.nanmean(rms):.3f}")
     tyrex_table()
+    anchors_table()
     speed_table()
     decoder_table()
 
