@@ -1,4 +1,6 @@
-"""gyrocal replay INPUT [--estimates OUT.csv] [--inject-gyro-bias-dps X,Y,Z] [--report OUT.json]"""
+"""gyrocal replay INPUT [--estimates OUT.csv] [--inject-gyro-bias-dps X,Y,Z] [--report OUT.json]
+gyrocal replay INPUT --view [--speed 1|4|max] [--port P] [--no-browser]: the bench view driven by the
+recording, paced by its timestamps, with pause and seek (``app.replay_view``)."""
 
 from __future__ import annotations
 
@@ -32,6 +34,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--accel-coupling", choices=("tight", "loose"), default="tight")
     p.add_argument("--no-mag", action="store_true", help="ignore the magnetometer")
     p.add_argument("--no-progress", action="store_true")
+    p.add_argument("--view", action="store_true",
+                   help="show the replay in the bench view (paced by the timestamps; pause and seek there)")
+    p.add_argument("--speed", choices=("1", "4", "max"), default="1",
+                   help="--view: x real time, or max (as fast as the calibrator runs)")
+    p.add_argument("--port", type=int, default=8080, help="--view: view port (0 = a free one)")
+    p.add_argument("--no-browser", action="store_true", help="--view: do not open a browser")
 
 
 def load_input(path: str):
@@ -87,6 +95,10 @@ def print_summary(s: dict) -> None:
 
 def run(args) -> int:
     rec = load_input(args.input)
+    if getattr(args, "view", False):
+        from .replay_view import run_replay_view
+
+        return run_replay_view(args, rec, config_from_args(args))
     res = replay_recording(rec, inject_gyro_bias_dps=args.inject_gyro_bias_dps,
                            config=config_from_args(args), progress=None if not args.no_progress else False)
     if res.t_s.size == 0:

@@ -68,11 +68,25 @@ class ViewModel:
         self._decim = 1
         self.last_record: dict[str, Any] = {}   # constraint -> last UpdateRecord
         self.counts: dict[str, list[int]] = {c: [0, 0] for c in CONSTRAINTS}  # accepted, rejected
+        self.active: tuple[str, ...] = ()  # constraints of the newest filter epoch (held between them)
+
+    def clear(self) -> None:
+        """Forget everything (a replay restarted from another time)."""
+        with self._lock:
+            self.state = None
+            self.n_states = 0
+            self._hist.clear()
+            self._decim = 1
+            self.last_record.clear()
+            self.counts = {c: [0, 0] for c in CONSTRAINTS}
+            self.active = ()
 
     def push(self, s: CalibrationState) -> None:
         with self._lock:
             self.state = s
             self.n_states += 1
+            if s.records or s.active:  # output epochs between filter epochs carry no updates
+                self.active = tuple(s.active)
             for r in s.records:
                 self.last_record[r.constraint] = r
                 self.counts.setdefault(r.constraint, [0, 0])[0 if r.accepted else 1] += 1
@@ -98,8 +112,7 @@ class ViewModel:
 
     def constraint_rows(self) -> list[dict[str, Any]]:
         with self._lock:
-            s = self.state
-            active = set(s.active) if s is not None else set()
+            active = set(self.active)
             rows = []
             for c in CONSTRAINTS:
                 r = self.last_record.get(c)
@@ -139,7 +152,7 @@ class ViewModel:
             b = np.asarray(s.gyro_bias_rad_s) / DEG - np.asarray(inject_dps)
             sg = np.asarray(s.gyro_bias_sigma_rad_s) / DEG
             lines.append(f"**motion** {s.motion} · **t** {s.t_s:.2f} s · **active** "
-                         f"{' + '.join(s.active) or 'none'}")
+                         f"{' + '.join(self.active) or 'none'}")
             lines.append("**bias** (deg/s) " + "  ".join(
                 f"{ax} {b[i]:+.3f} ± {sg[i]:.3f}{' ✓' if s.published[i] else ''}" for i, ax in enumerate("xyz")))
             lines.append("**scale** " + "  ".join(f"{v:+.4f}" for v in s.gyro_scale))
@@ -166,16 +179,25 @@ class BenchView:
 
     Parameters: ``pipe`` (optional: controls act on it and the status reads its counters), ``host``
     (default 127.0.0.1), ``port`` (0 = free port; read ``port`` after construction), ``record_dir``
-    where the record button writes, ``context`` label for recording names.
+    where the record button writes, ``context`` label for recording names, ``replay`` an
+    ``app.replay_view.ReplayPlayer`` (it is then also ``pipe``): a replay panel (position, pause,
+    speed, seek slider) replaces the record and save buttons.
+
+    The hidden marker ``#bench-state`` carries machine-readable state for scripts and tests:
+    ``data-tick`` (renders so far), ``data-t`` (device time of the state shown, s), ``data-motion``,
+    ``data-active`` (comma-separated constraints), ``data-bias`` (deg/s, x,y,z), ``data-recording``.
     """
 
     def __init__(self, pipe: Pipeline | None = None, *, host: str = "127.0.0.1", port: int = 8080,
                  scene_hz: float = 20.0, plot_hz: float = 4.0, record_dir: str | Path = "recordings",
-                 context: str | None = None, sim_meta: dict | None = None) -> None:
+                 context: str | None = None, sim_meta: dict | None = None, replay=None) -> None:
         import viser
         import viser.uplot as uplot
 
+        if replay is not None and pipe is None:
+            pipe = replay
         self.pipe = pipe
+        self.replay = replay
         self.model = ViewModel()
         self.listener = _ViewListener(self.model)
         if pipe is not None:
@@ -206,7 +228,7 @@ class BenchView:
         sc = server.scene
         sc.add_grid("/level", width=1.0, height=1.0, cell_size=0.05, section_size=0.25, plane="xy")
         sc.add_arrows("/north", points=np.array([[[0.0, 0.0, 0.0], [0.3, 0.0, 0.0]]], np.float32),
-                      colors=(220, 30, 30))
+                      colors=(220, 30, 30), shaft_radius=0.003, head_radius=0.009, head_length=0.025)
         sc.add_label("/north/label", "N", position=(0.33, 0.0, 0.0))
         self.body = sc.add_frame("/body", axes_length=0.1, axes_radius=0.003)
         sc.add_box("/body/phone", color=(40, 40, 55), dimensions=(0.075, 0.15, 0.008))
@@ -231,8 +253,10 @@ class BenchView:
             empty = tuple(np.zeros(0) for _ in range(10))
             self.plot = gui.add_uplot(data=empty, series=tuple(series), bands=bands, title="Gyro bias ± 1σ",
                                       scales={"x": uplot.Scale(time=False, auto=True)}, aspect=1.6)
+        if replay is not None:
+            self._add_replay_panel(gui, replay)
         with gui.add_folder("Controls"):
-            self.btn_record = gui.add_button("Start recording")
+            self.btn_record = gui.add_button("Start recording", visible=replay is None)
             self.btn_record.on_click(lambda _e: self.toggle_recording())
             self.btn_reset = gui.add_button("Reset filter")
             self.btn_reset.on_click(lambda _e: self.reset_filter())
@@ -241,10 +265,38 @@ class BenchView:
             self.btn_inject.on_click(lambda _e: self.inject_bias(self.vec_inject.value))
             self.cb_pause = gui.add_checkbox("Pause view", False)
             self.cb_pause.on_update(lambda _e: setattr(self, "paused", bool(self.cb_pause.value)))
-            self.btn_save = gui.add_button("Save calibration for this device")
+            self.btn_save = gui.add_button("Save calibration for this device", visible=replay is None)
             self.btn_save.on_click(lambda _e: self.save_calibration())
         self._thread = threading.Thread(target=self._render_loop, name="gyrocal-view", daemon=True)
         self._thread.start()
+
+    def _add_replay_panel(self, gui, replay) -> None:
+        dur = max(float(replay.duration_s), 0.1)
+        with gui.add_folder("Replay"):
+            self.md_replay = gui.add_markdown(self._replay_markdown())
+            self.cb_replay_pause = gui.add_checkbox("Pause replay", replay.paused)
+            self.cb_replay_pause.on_update(
+                lambda _e: replay.pause() if self.cb_replay_pause.value else replay.resume())
+            options = ("1", "4", "max")
+            now = "max" if math.isinf(replay.speed) else f"{replay.speed:g}"
+            self.dd_speed = gui.add_dropdown("Speed", options, initial_value=now if now in options else "1")
+            self.dd_speed.on_update(lambda _e: replay.set_speed(parse_speed(self.dd_speed.value)))
+            self.sl_seek = gui.add_slider("Seek to (s)", min=0.0, max=round(dur, 1), step=0.1, initial_value=0.0)
+            self.btn_seek = gui.add_button("Restart from there")
+            self.btn_seek.on_click(lambda _e: self.seek(self.sl_seek.value))
+        replay.on_restart.append(self.model.clear)
+
+    def _replay_markdown(self) -> str:
+        r = self.replay
+        state = "finished" if r.finished else ("paused" if r.paused else "playing")
+        speed = "max" if math.isinf(r.speed) else f"{r.speed:g}x"
+        return (f"**replay** {r.name} · {state} at {speed}  \n"
+                f"**position** {r.position_s:.1f} / {r.duration_s:.1f} s")
+
+    def seek(self, t_s: float) -> None:
+        """Replay only: restart from ``t_s`` (s from the recording's start) with a fresh calibrator."""
+        if self.replay is not None:
+            self.replay.seek(float(t_s))
 
     @property
     def url(self) -> str:
@@ -309,11 +361,16 @@ class BenchView:
     # -------------------------------------------------------------- rendering
     def _marker_html(self) -> str:
         s = self.model.state
-        active = ",".join(s.active) if s else ""
+        active = ",".join(self.model.active) if s else ""
         motion = s.motion if s else ""
+        t = f"{s.t_s:.4f}" if s else ""
+        bias = ""
+        if s is not None:
+            b = np.asarray(s.gyro_bias_rad_s) / DEG - np.asarray(self._inject())
+            bias = ",".join(f"{v:.5f}" for v in b)
         rec = str(self.recorder.path) if self.recorder is not None else ""
-        return (f'<div id="bench-state" data-tick="{self.ticks}" data-active="{active}" '
-                f'data-motion="{motion}" data-recording="{rec}"></div>')
+        return (f'<div id="bench-state" data-tick="{self.ticks}" data-t="{t}" data-active="{active}" '
+                f'data-motion="{motion}" data-bias="{bias}" data-recording="{rec}"></div>')
 
     def render(self, plot: bool = True) -> None:
         """Push the newest state to the page (called by the render thread; callable in tests)."""
@@ -327,7 +384,7 @@ class BenchView:
         with self.server.atomic():
             if s is not None:
                 self.body.wxyz = q_viser_from_q_nb(s.q_nb)
-                active = set(s.active)
+                active = set(self.model.active)
                 for c, box in self.cb.items():
                     box.value = c in active
             backlog = self._rec_listener.backlog if self._rec_listener is not None else 0
@@ -335,6 +392,8 @@ class BenchView:
                 self.pipe, str(rec.path) if rec is not None else None, self._inject(), self.error, backlog)
             self.md_constraints.content = self.model.constraint_markdown()
             self.marker.content = self._marker_html()
+            if self.replay is not None:
+                self.md_replay.content = self._replay_markdown()
         if plot:
             self.plot.data = self.model.plot_arrays(self._inject())
 
@@ -361,13 +420,27 @@ class BenchView:
         self.server.stop()
 
 
-def run_view_app(args, *, device: str | None = None) -> int:
+def parse_speed(text) -> float:
+    """Replay speed: ``1``, ``4`` (x real time) or ``max`` (as fast as the calibrator runs)."""
+    if str(text).strip().lower() in ("max", "inf"):
+        return math.inf
+    v = float(text)
+    if not v > 0:
+        raise ValueError(f"speed must be > 0 or 'max', got {text!r}")
+    return v
+
+
+def run_view_app(args, *, device: str | None = None, built=None) -> int:
     """``gyrocal live`` (not headless) and ``gyrocal demo``: pipeline + view until duration/Ctrl-C.
 
-    The first stdout line is JSON ``{"url": ..., "port": ...}`` (for scripts and tests)."""
+    ``built``: (pipeline, recorder, estimates_writer, sim_meta) made by the caller (the demo's own
+    feed); default ``cmd_live.build_pipeline(args)``. The first stdout line is JSON
+    ``{"url": ..., "port": ...}`` (for scripts and tests)."""
     from .cmd_live import _StopFlag, build_pipeline, summary_lines
 
-    pipe, rec, est, sim_meta = build_pipeline(args, record_path=getattr(args, "record", None))
+    if built is None:
+        built = build_pipeline(args, record_path=getattr(args, "record", None))
+    pipe, rec, est, sim_meta = built
     stop = _StopFlag()
     pipe.start()
     try:
