@@ -47,7 +47,7 @@ class CalibratorConfig:
 
     latitude_deg: float = 45.0
     epoch_s: float = 0.1                     # output epoch (estimates are written at 10 Hz)
-    filter_every: int = 2                    # propagation, detection and updates every 2nd epoch (5 Hz)
+    filter_every: int = 3                    # propagation, detection and updates every 3rd epoch (3.3 Hz)
     accel_coupling: str = "tight"            # "tight" (specific force) or "loose" (roll/pitch)
     use_mag: bool = True
     use_stride: bool = True                  # beyond the paper: stride displacement constraint
@@ -222,7 +222,7 @@ class Calibrator:
         setd(SL.accel_bias, cfg.accel_bias_sigma0_m_s2)
         setd(SL.gyro_scale, cfg.gyro_scale_sigma0 if cfg.learn_scale_factors else 0.0)
         setd(SL.accel_scale, cfg.accel_scale_sigma0 if cfg.learn_scale_factors else 0.0)
-        setd(SL.v_walk, [1.5, 1.5, 0.1])
+        setd(SL.v_walk, [1.5, 1.5, 0.0])  # vertical held at zero: walking on a level floor
         self.kf = ErrorStateFilter(P0)
         self.kf.clone(SL.r_clone, SL.pos)
         self.kf.consider[SL.gyro_scale] = True
@@ -347,10 +347,6 @@ class Calibrator:
                 H = np.zeros((3, N_STATES))
                 H[:, SL.v_walk] = I3
                 apply("walk_level", -self.v_walk, H, np.full(3, 0.02**2), gate=False)
-            else:
-                H = np.zeros((1, N_STATES))
-                H[0, SL.v_walk.start + 2] = 1.0
-                apply("walk_level", np.array([-self.v_walk[2]]), H, np.array([0.05**2]), gate=False)
 
         # zero angular rate when lying still (beyond the paper)
         if state == "static" and cfg.use_zero_rate:
@@ -451,6 +447,8 @@ class Calibrator:
         sgx, sgy, sgz = (float(v) for v in self.sg)
         bax, bay, baz = (float(v) for v in self.ba)
         sax, say, saz = (float(v) for v in self.sa)
+        kgx, kgy, kgz = 1.0 / (1.0 + sgx), 1.0 / (1.0 + sgy), 1.0 / (1.0 + sgz)
+        kax, kay, kaz = 1.0 / (1.0 + sax), 1.0 / (1.0 + say), 1.0 / (1.0 + saz)
         wie = self.w_ie_n
         g = self.g
         w, x, y, z = self.q_nb
@@ -483,17 +481,17 @@ class Calibrator:
                 self._gap(dt)
                 dt = nominal
             last_t = t
-            gx = (row[1] - bgx) / (1.0 + sgx)
-            gy = (row[2] - bgy) / (1.0 + sgy)
-            gz = (row[3] - bgz) / (1.0 + sgz)
-            ax = (row[4] - bax) / (1.0 + sax)
-            ay = (row[5] - bay) / (1.0 + say)
-            az = (row[6] - baz) / (1.0 + saz)
+            gx = (row[1] - bgx) * kgx
+            gy = (row[2] - bgy) * kgy
+            gz = (row[3] - bgz) * kgz
+            ax = (row[4] - bax) * kax
+            ay = (row[5] - bay) * kay
+            az = (row[6] - baz) * kaz
             # attitude: q <- q (x) exp(omega dt) (inlined; the earth rate is applied once per epoch)
             rx = gx * dt; ry = gy * dt; rz = gz * dt
             th2 = rx * rx + ry * ry + rz * rz
-            if th2 < 1e-8:
-                qw = 1.0 - th2 / 8.0; k = 0.5 - th2 / 48.0
+            if th2 < 0.01:  # |theta| < 0.1 rad: 4th-order series, error ~theta^6/46080
+                qw = 1.0 - th2 * (0.125 - th2 / 384.0); k = 0.5 - th2 * (1.0 / 48.0 - th2 / 3840.0)
             else:
                 th = sqrt(th2); qw = cos(0.5 * th); k = sin(0.5 * th) / th
             qx = rx * k; qy = ry * k; qz = rz * k
@@ -596,7 +594,7 @@ class Calibrator:
         turn = cfg.v_walk_turn_gain * speed * (0.05 + 0.3 * abs(self._yaw_rate_ema))
         qvw = (cfg.v_walk_rw_m_s_sqrt_s**2 + turn**2) * T
         Q = self._Qrate * T
-        Q[SL.v_walk] = (qvw, qvw, 0.01**2 * T)
+        Q[SL.v_walk] = (qvw, qvw, 0.0)
         if not self.mag_ready:
             Q[SL.mag_hard_iron] = 0.0
             Q[SL.mag_field] = 0.0

@@ -122,7 +122,7 @@ class MotionDetector:
         gyro_std = math.sqrt(var[1] + var[2] + var[3])
         acc_std = math.sqrt(var[0])
         acc_dev = abs(float(mean[0]) - self.g)
-        if self.count >= self.n and self._period_age >= self.rate_hz * 0.25:
+        if self.count >= self.n and self._period_age >= self.rate_hz * 0.55:
             self._stride, self._period_q = self._periodicity()
             self._period_age = 0
         elif self.count < self.n:
