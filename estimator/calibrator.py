@@ -77,9 +77,10 @@ class CalibratorConfig:
     stride_sigma_m: float = 0.06
     stride_periodicity_gain_m: float = 0.4
     pseudo_velocity_gain: float = 1.2
-    accel_sigma_gain: float = 0.8
+    accel_sigma_gain: float = 3.0
     accel_when_walking: bool = False
     mag_sigma_uT: float = 3.0
+    mag_min_arc_spread: float = 0.12        # heading diversity needed before the hard-iron fit
     mag_mode: str = "heading"               # "vector" (3-D field) or "heading" (east component only)
     # evaluation before publishing
     publish_sigma_dps: float = 0.05
@@ -231,7 +232,7 @@ class Calibrator:
         self.kf.consider[SL.mag_field] = True
         self.motion = MotionDetector(rate, self.g)
         self._setup_propagation()
-        self.mag_collector = HardIronCollector()
+        self.mag_collector = HardIronCollector(min_arc_spread=cfg.mag_min_arc_spread)
         self._t_epoch_end = float(t[0]) + cfg.epoch_s
         self._last_t = float(t[0]) - self._nominal_dt
         self._window_t0 = float(t[0])

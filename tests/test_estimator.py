@@ -180,9 +180,7 @@ def test_motion_detector_labels_simulated_contexts():
     ("hold", 11),
     ("backpack", 12),
     ("ear", 14),
-    pytest.param("pocket", 13, marks=pytest.mark.xfail(strict=True, reason=(
-        "known: on this pocket walk the near-vertical y bias is 1.4-1.7 deg/s off with sigma "
-        "0.3-0.5 before the magnetometer fit (3-sigma coverage 0.41); see the issue #2 note"))),
+    ("pocket", 13),
 ])
 def test_bias_converges_while_walking_on_the_simulator(ctx, seed):
     """Seeded 90 s walk with +3/-3/+3 deg/s injected. The contract: the sigma is honest (|error| <=
