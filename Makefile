@@ -27,7 +27,7 @@ test: install
 	$(PY) -m pytest -q $(PYTEST_ARGS)
 
 bench: install
-	$(PY) -m benchmarks $(BENCH_ARGS)
+	$(PY) -m benchmarks --write-readme $(BENCH_ARGS)
 
 firmware:
 	$(MAKE) -C firmware_bridge/c cross

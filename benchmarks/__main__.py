@@ -32,6 +32,12 @@ def tyrex_table() -> None:
     print("\nReal Tyrex Nexus 5 walks, from zero bias: RMS over the last 60 s vs the static reference (deg/s)")
     print(f"{'walk':12s} | {'gyrocal x':>9s}{'y':>7s}{'z':>7s} | {'android x':>9s}{'y':>7s}{'z':>7s} | samples/s")
     andr = np.abs(TYREX_ANDROID_DPS - TYREX_REF_DPS)
+    md("**Real Tyrex Nexus 5 walks** (raw gyro with a ~4.2 deg/s z bias, raw magnetometer with ~420 uT hard "
+       "iron; from zero bias): RMS over each walk's last 60 s against the same phone's static reference "
+       "(+-0.15 deg/s uncertain), deg/s. Android = the phone's own stored estimate.")
+    md()
+    md("| walk | gyrocal x | y | z | Android x | y | z |")
+    md("|---|---|---|---|---|---|---|")
     for name in ("Texting", "Phoning", "Swinging", "FrontPocket", "BackPocket"):
         rec = load_recording(TYREX / f"Thibaud_Nexus5_NoDist_{name}")
         t0 = time.perf_counter()
@@ -41,6 +47,9 @@ def tyrex_table() -> None:
         b = np.array([o.gyro_bias_rad_s for o in out]) / DEG
         rms = np.sqrt(np.mean((b[t > t[-1] - 60] - TYREX_REF_DPS) ** 2, axis=0))
         print(f"{name:12s} | {rms[0]:9.3f}{rms[1]:7.3f}{rms[2]:7.3f} | {andr[0]:9.3f}{andr[1]:7.3f}{andr[2]:7.3f} | {sps:9.0f}")
+        md(f"| {name} | " + " | ".join(("**%.3f**" if rms[i] < andr[i] else "%.3f") % rms[i] for i in range(3))
+           + " | " + " | ".join(f"{andr[i]:.3f}" for i in range(3)) + " |")
+    md()
 
 
 def real_recordings():
@@ -89,12 +98,18 @@ def anchors_table() -> None:
           "(deg/s, x/y/z; from zero initial bias)")
     rows = real_recordings()
     methods = None
+    md("**Against the anchors on every shared real recording with a reference**: RMS over the last 60 s, "
+       "x/y/z deg/s, every method from zero bias (`gyrocal compare`; VQF/Fusion at defaults and with their "
+       "limits raised). Best = lowest worst-axis RMS.")
+    md()
     for label, path, ref in rows:
         rec = load_recording(path)
         res = compare_recording(rec, ref)
         if methods is None:
             methods = list(res)
             print(f"{'recording':28s} " + " ".join(f"{m:>20s}" for m in methods) + "   best")
+            md("| recording | " + " | ".join(methods) + " | best |")
+            md("|---" * (len(methods) + 2) + "|")
         cells, worst = [], {}
         for m in methods:
             ax = res.get(m)
@@ -106,6 +121,8 @@ def anchors_table() -> None:
             cells.append(f"{v[0]:6.2f}/{v[1]:4.2f}/{v[2]:4.2f}".rjust(20))
         best = min(worst, key=worst.get)
         print(f"{label:28s} " + " ".join(cells) + f"   {best}")
+        md(f"| {label} | " + " | ".join(c.strip() for c in cells) + f" | {best} |")
+    md()
 
 
 def speed_table() -> None:
@@ -120,10 +137,16 @@ def speed_table() -> None:
     print(f"\nSpeed: 600 s mixed walk at 100 Hz ({n} samples) through the full filter: "
           f"{n / wall:.0f} samples/s wall ({600 / wall:.0f}x real time), {n / cpu:.0f} samples/s CPU "
           f"(target >= 20000, i.e. 200x)")
+    md(f"**Speed**: a 600 s, 100 Hz walk through the full filter runs at {n / cpu:.0f} samples/s on one core "
+       f"({600 / cpu:.0f}x real time; 2-core CI-class machine). Memory is flat in the input length (the "
+       "calibrator keeps fixed-size buffers; replay streams in chunks).")
+    md()
 
 
 def decoder_table() -> None:
     print("\nDecoders (samples/s, target >= 50000)")
+    md("**Decoders** (samples/s, target >= 50000): " )
+    dec = []
     for mod in ("drivers.i2c.bench", "drivers.hid.bench", "drivers.serial.bench", "firmware_bridge.bench"):
         try:
             m = importlib.import_module(mod)
@@ -138,11 +161,36 @@ def decoder_table() -> None:
         for k, v in items:
             if isinstance(v, (int, float)):
                 print(f"  {mod.split('.')[1]:16s} {k:22s} {v:12.0f}")
+                if "per_s" in k or mod != "firmware_bridge.bench":
+                    dec.append(f"{k.split('.')[-1]} {v / 1000:.0f}k")
+    MD[-1] += ", ".join(dec) + "."
+    md()
+
+
+MD: list[str] = []
+README = Path(__file__).resolve().parents[1] / "README.md"
+START, END = "<!-- bench:start -->", "<!-- bench:end -->"
+
+
+def md(line: str = "") -> None:
+    MD.append(line)
+
+
+def write_readme_block() -> None:
+    text = README.read_text(encoding="utf-8")
+    if START not in text or END not in text:
+        print(f"(README has no {START} block; not updated)")
+        return
+    head, rest = text.split(START, 1)
+    _, tail = rest.split(END, 1)
+    README.write_text(head + START + "\n" + "\n".join(MD) + "\n" + END + tail, encoding="utf-8")
+    print(f"README accuracy block updated ({len(MD)} lines)")
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(prog="python -m benchmarks")
     ap.add_argument("--quick", action="store_true", help="one seed, 120 s walks")
+    ap.add_argument("--write-readme", action="store_true", help="replace the README's bench block")
     args = ap.parse_args()
     seeds = (1,) if args.quick else (1, 2)
     dur = 120.0 if args.quick else 180.0
@@ -155,10 +203,36 @@ def main() -> None:
     nconv = int(np.isnan(conv).sum())
     print(f"worst convergence {np.nanmax(conv):.1f} s (target <= 60), {nconv} axis(es) not converged; "
           f"worst RMS {np.nanmax(rms):.3f} deg/s (target <= 0.10), mean {np.nanmean(rms):.3f}")
+    md(f"**Simulator** ({len(SIM_CONTEXTS)} contexts x {len(seeds)} seeds, {dur:.0f} s walks, +3/-3/+3 deg/s "
+       "injected, scored until the final rest: the bias is learnt while walking). Convergence = time after "
+       "which |error| stays < 0.2 deg/s; RMS after convergence; 3-sigma coverage = share of epochs after 10 s "
+       "with |error| <= 3 sigma on all axes.")
+    md()
+    md("| context | seed | conv x (s) | conv y | conv z | RMS x (deg/s) | RMS y | RMS z | 3-sigma coverage |")
+    md("|---|---|---|---|---|---|---|---|---|")
+    for r in rows:
+        c = [r.axes[a]["conv_time_s"] for a in "xyz"]
+        e = [r.axes[a]["rms_after_conv"] for a in "xyz"]
+        md(f"| {r.context} | {r.seed} | " + " | ".join(f"{v:.1f}" for v in c) + " | "
+           + " | ".join(f"{v:.3f}" for v in e) + f" | {r.coverage:.2f} |")
+    md()
+    md(f"Worst convergence {np.nanmax(conv):.1f} s (target <= 60 s), worst RMS {np.nanmax(rms):.3f} deg/s "
+       f"(target <= 0.10), mean RMS {np.nanmean(rms):.3f} deg/s; {nconv} axis(es) not converged.")
+    md()
     tyrex_table()
     anchors_table()
     speed_table()
     decoder_table()
+    for mod, fn in (("benchmarks.devices", "device_accuracy_table"), ("benchmarks.view_bench", "bench_view")):
+        try:
+            m = importlib.import_module(mod)
+        except ImportError:
+            continue
+        if hasattr(m, "markdown_summary") and callable(getattr(m, fn, None)):
+            md(m.markdown_summary(getattr(m, fn)()))
+            md()
+    if args.write_readme:
+        write_readme_block()
 
 
 if __name__ == "__main__":
