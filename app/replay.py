@@ -6,7 +6,7 @@ import math
 import sys
 import time
 from collections import Counter
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -90,7 +90,8 @@ def replay_recording(
                     why[r.reason.split(":")[0]] += 1
             if on_state is not None:
                 on_state(s)
-            states.append(s)
+            # keep the per-epoch estimates; the records were counted above (memory stays small)
+            states.append(replace(s, records=()) if s.records else s)
 
     t0 = time.perf_counter()
     mag = rec.mag_uT
