@@ -226,3 +226,86 @@ def test_real_tyrex_walk_from_zero_bias():
     b = np.array([o.gyro_bias_rad_s for o in out]) / DEG
     rms = np.sqrt(np.mean((b[t > t[-1] - 60] - ref) ** 2, axis=0))
     assert np.all(rms < 0.35), rms
+
+
+def test_propagation_jacobian_matches_a_perturbed_mechanization():
+    """Phi over one filter epoch predicts how attitude, velocity and bias errors propagate through
+    the real mechanization (finite differences on the nominal model, rotating device)."""
+    from estimator.sim import SensorErrors, simulate_walk
+
+    w = simulate_walk("dangling", 40.0, 3, errors=SensorErrors.none(), final_static_s=10.0)
+    i0 = 1500  # mid-walk: rotating and accelerating
+    blk_all = np.column_stack([w.t_s, w.gyro_rad_s, w.accel_m_s2, np.full((len(w.t_s), 3), np.nan)])
+
+    def run(dpsi=np.zeros(3), dbg=np.zeros(3), dv=np.zeros(3)):
+        cal = Calibrator(CalibratorConfig(use_mag=False))
+        cal._initialize(blk_all[:50])
+        cal.q_nb = tuple(w.q_nb[i0 - 1])
+        cal.q_nb = quat_mul(quat_from_rotvec(*dpsi), cal.q_nb)  # true = exp(psi) est
+        cal.v_n = list(w.vel_n_m_s[i0 - 1] + dv)
+        cal.r_n = [0.0, 0.0, 0.0]
+        cal.bg = np.asarray(dbg, float)
+        cal._last_t = float(w.t_s[i0 - 1])
+        ep, _, _ = cal._mechanize(blk_all[i0:i0 + 30])
+        return cal, ep
+
+    ref, ep = run()
+    cal0, _ = run()
+    cal0._propagate(ep)  # builds Phi for this epoch
+    Phi = cal0._Phi
+    eps = {"att": 1e-4, "gyro_bias": 1e-4, "vel": 1e-3}
+    for name, e in eps.items():
+        for k in range(3):
+            d = np.zeros(3)
+            d[k] = e
+            kw = {"att": "dpsi", "gyro_bias": "dbg", "vel": "dv"}[name]
+            pert, _ = run(**{kw: d})
+            # error = true - estimate: the reference run is "true", the perturbed one the estimate
+            C_ref, C_p = quat_to_dcm(ref.q_nb), quat_to_dcm(pert.q_nb)
+            E = C_ref @ C_p.T  # rotation from estimate to true, ~ I + [psi x]
+            psi_out = np.array([E[2, 1] - E[1, 2], E[0, 2] - E[2, 0], E[1, 0] - E[0, 1]]) / 2
+            dv_out = np.array(ref.v_n) - np.array(pert.v_n)
+            sl = getattr(SL, name)
+            col = sl.start + k
+            x_in = -e  # the estimate is perturbed by +e, so true - estimate = -e
+            pred_psi = Phi[SL.att, col] * x_in
+            pred_v = Phi[SL.vel, col] * x_in
+            scale_psi = max(np.abs(pred_psi).max(), 1e-9)
+            assert np.allclose(psi_out, pred_psi, atol=0.05 * scale_psi + 1e-8), (name, k, psi_out, pred_psi)
+            scale_v = max(np.abs(pred_v).max(), 1e-7)
+            # the bias -> velocity coupling is second order in the epoch and modelled by the product
+            # of the epoch integrals (1/2 [int f x] int C); on a fast-rotating 0.3 s epoch that is
+            # within ~20 %, while the first-order terms agree to a few per cent
+            tol = 0.25 if name == "gyro_bias" else 0.1
+            assert np.allclose(dv_out, pred_v, atol=tol * scale_v + 2e-6), (name, k, dv_out, pred_v)
+
+
+def test_without_a_magnetometer_the_vertical_axis_says_not_yet_calibrated():
+    from estimator.sim import simulate_walk
+
+    w = simulate_walk("hold", 60.0, 31, final_static_s=15.0)
+    k = np.searchsorted(w.t_s, 4.0)  # start walking: no rest at the start to learn from
+    out = run_calibrator(w.t_s[k:], w.gyro_rad_s[k:], w.accel_m_s2[k:], None)
+    last = [o for o in out if o.motion == "walking" and o.t_s < w.static_start_s][-1]
+    C = quat_to_dcm(last.q_nb)
+    sig = np.array(last.gyro_bias_sigma_rad_s) / DEG
+    up = np.abs(C[2, :])  # how vertical each body axis is
+    for i in range(3):
+        if up[i] > 0.5:  # mostly vertical: unobservable while walking with turns
+            assert sig[i] > 0.1 and not last.published[i], (i, sig)
+        elif up[i] < 0.3:  # horizontal: observable through gravity
+            assert sig[i] < 0.1, (i, sig)
+
+
+def test_triad_alignment_recovers_the_attitude():
+    from estimator.alignment import align_triad, level_only
+    from estimator.rotation import dcm_from_euler_zyx, euler_zyx_from_dcm
+
+    C_nb = dcm_from_euler_zyx(0.3, -0.4, 1.2)
+    g_n = np.array([0.0, 0.0, 9.81])
+    m_n = np.array([20.0, 0.0, 45.0])  # magnetic north, dip ~66 deg
+    f_b = -C_nb.T @ g_n
+    m_b = C_nb.T @ m_n
+    assert np.allclose(align_triad(f_b, m_b), C_nb, atol=1e-9)
+    r, p, _ = euler_zyx_from_dcm(level_only(f_b))
+    assert abs(r - 0.3) < 1e-9 and abs(p + 0.4) < 1e-9
