@@ -27,6 +27,10 @@
 #include <errno.h>
 #include <fcntl.h>
 #include <poll.h>
+#ifdef __linux__
+#include <signal.h>
+#include <sys/prctl.h>
+#endif
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -76,7 +80,10 @@ static void Drain(Board *b, int block) {
         } else if (n < 0 && errno == EAGAIN) {
             if (!block) return;
             struct pollfd p = {b->fd, POLLOUT, 0};
-            (void)poll(&p, 1, 100);
+            if (poll(&p, 1, 100) > 0 && (p.revents & (POLLHUP | POLLERR | POLLNVAL))) {
+                b->txLength = 0; /* nobody on the other end of the cable: the bytes go nowhere */
+                return;
+            }
         } else {
             b->txLength = 0; /* master gone: the bytes go nowhere */
             return;
@@ -184,6 +191,11 @@ int main(int argc, char **argv) {
         return 2;
     }
     memcpy(settings.axisMap, board.axisMap, 3);
+#ifdef __linux__
+    /* a board does not outlive its USB host: end with the process that started us (SIGKILLed
+       recorders included) */
+    (void)prctl(PR_SET_PDEATHSIG, SIGTERM);
+#endif
     (void)fcntl(board.fd, F_SETFL, fcntl(board.fd, F_GETFL) | O_NONBLOCK);
     Mpu6050SimPowerUp(&board.sim);
     const BridgeImuContext context = {ReadRegs, WriteRegs, DelayMs, NowUs, &board};
