@@ -127,13 +127,15 @@ class VirtualBoard:
         self._stop.set()
         proc, self._proc = self._proc, None
         if proc is not None:
+            # kill first: the feed thread may be blocked reading the board's stdout (the board itself
+            # blocked on a full pty), and closing that pipe would wait for the reader's lock forever
+            proc.kill()  # no state worth a graceful power-off; it may be blocked on a full pty
+            proc.wait()
             for pipe in (proc.stdin, proc.stdout):
                 try:
                     pipe.close()
                 except OSError:
                     pass
-            proc.kill()  # no state worth a graceful power-off; it may be blocked on a full pty
-            proc.wait()
         if self._thread is not None:
             self._thread.join(timeout=2.0)
             self._thread = None
