@@ -187,10 +187,55 @@ def write_readme_block() -> None:
     print(f"README accuracy block updated ({len(MD)} lines)")
 
 
+def view_section() -> None:
+    from .view_bench import bench_view
+
+    print("\nLive view")
+    r = bench_view()
+    lat = (f"sample-to-screen latency median {r['latency_ms_median']:.0f} ms (p90 {r['latency_ms_p90']:.0f} ms; "
+           f"the page shows {r['page_updates_per_s']:.1f} states/s under software WebGL; target <= 50 ms)"
+           if "latency_ms_median" in r else "latency not measured (no chromium)")
+    md(f"**Live view** (emu:bridge at {r['input_samples_per_s']:.0f} samples/s, one headless Chromium page): {lat}; "
+       f"the view costs {100 * r['view_cpu_fraction']:.1f} % of one core (target <= 10 %); RSS "
+       f"{r['rss_mb_start']:.0f} -> {r['rss_mb_end']:.0f} MB over a 30 s max-speed run "
+       "(`python -m benchmarks.view_bench --long` for the hour).")
+    md()
+
+
+def devices_section() -> None:
+    try:
+        from .devices import device_accuracy_table
+    except ImportError as err:
+        print(f"(device table unavailable: {err})")
+        return
+    print("\nEmulated devices end to end (60 s hold walk) vs replaying the simulator directly")
+    rows = device_accuracy_table()
+    if not rows:
+        return
+    md("**Every emulated device end to end** (the simulator's 60 s hold walk, +3/-3/+3 deg/s injected, through "
+       "the device's emulator, its real driver and the live pipeline, against replaying the same simulator "
+       "samples directly; target: the two agree within 0.02 deg/s on every observed axis):")
+    md()
+    md("| device | rate (Hz) | samples/s delivered | dropped | mag | final error device x/y/z (deg/s) | "
+       "direct x/y/z | difference x/y/z | agree |")
+    md("|---|---|---|---|---|---|---|---|---|")
+
+    def trip(v):
+        return "/".join(f"{float(x):.3f}" for x in np.asarray(v).ravel())
+
+    for r in rows:
+        md(f"| {r['name']} | {r['rate_hz']:.0f} | {r['wall_samples_per_s']:.0f} | {r['dropped']} | "
+           f"{'yes' if r['has_mag'] else 'no'} | {trip(r['err_device_dps'])} | {trip(r['err_direct_dps'])} | "
+           f"{trip(r['diff_dps'])} | {'yes' if r['agree'] else 'NO'} |")
+    md()
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(prog="python -m benchmarks")
     ap.add_argument("--quick", action="store_true", help="one seed, 120 s walks")
     ap.add_argument("--write-readme", action="store_true", help="replace the README's bench block")
+    ap.add_argument("--no-view", action="store_true", help="skip the browser/view benchmark (~80 s)")
+    ap.add_argument("--no-devices", action="store_true", help="skip the emulated-device accuracy table")
     args = ap.parse_args()
     seeds = (1,) if args.quick else (1, 2)
     dur = 120.0 if args.quick else 180.0
@@ -223,14 +268,10 @@ def main() -> None:
     anchors_table()
     speed_table()
     decoder_table()
-    for mod, fn in (("benchmarks.devices", "device_accuracy_table"), ("benchmarks.view_bench", "bench_view")):
-        try:
-            m = importlib.import_module(mod)
-        except ImportError:
-            continue
-        if hasattr(m, "markdown_summary") and callable(getattr(m, fn, None)):
-            md(m.markdown_summary(getattr(m, fn)()))
-            md()
+    if not args.no_devices:
+        devices_section()
+    if not args.no_view:
+        view_section()
     if args.write_readme:
         write_readme_block()
 
