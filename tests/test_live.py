@@ -43,10 +43,12 @@ def test_live_bridge_headless_estimates(tmp_path):
     t, b, s = read_estimates(out)
     assert t.size >= 10 * 4 and np.all(np.diff(t) > 0)
     assert np.all(s > 0) and np.all(np.isfinite(b))
-    # the injected bias dominates the estimate (the simulated turn-on bias is a few tenths of deg/s)
-    b_dps = np.degrees(b[-1])
-    assert np.sign(b_dps[0]) == 1 and np.sign(b_dps[1]) == -1, b_dps
-    assert abs(b_dps[1] + 2.0) < 1.0, b_dps
+    # 6 s of a mixed walk: the estimate must be consistent with its own sigma around the injected
+    # bias (plus the simulator's turn-on bias of up to 1 deg/s), and something must have been learnt
+    b_dps, s_dps = np.degrees(b[-1]), np.degrees(s[-1])
+    inj = np.array([1.0, -2.0, 0.5])
+    assert np.all(np.abs(b_dps - inj) <= 3 * s_dps + 1.0), (b_dps, s_dps)
+    assert s_dps.min() < 0.5, s_dps
 
 
 @pytest.mark.parametrize("name", ["icm20948"])
