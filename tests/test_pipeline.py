@@ -3,6 +3,7 @@ errors from the source end the run and are re-raised, reset and bias injection."
 
 from __future__ import annotations
 
+import math
 import threading
 import time
 
@@ -13,6 +14,7 @@ from app.pipeline import Listener, Pipeline, ThreadedListener, open_device, samp
 from drivers.clock import VirtualClock
 from drivers.errors import DeviceError
 from drivers.sample import ImuSample
+from estimator.calibrator import CalibratorConfig
 
 
 class Collect(Listener):
@@ -130,13 +132,25 @@ def test_non_increasing_times_are_skipped_for_the_calibrator():
     assert p.stats.non_increasing == 60 and p.stats.calibrator_samples == 60
 
 
+def _wait_for(cond, timeout_s=20.0):
+    deadline = time.monotonic() + timeout_s
+    while not cond() and time.monotonic() < deadline:
+        time.sleep(0.02)
+    return cond()
+
+
 def test_reset_filter_starts_over():
     c = Collect()
     p = Pipeline(fast_source(), listeners=[c]).start()
-    time.sleep(0.8)
-    p.reset_filter()
-    time.sleep(0.8)
-    p.stop()
+    try:
+        prior = math.radians(CalibratorConfig().gyro_bias_sigma0_dps)
+        # conditions, not sleeps: a loaded CI machine may run the calibrator late
+        assert _wait_for(lambda: c.states and c.states[-1].gyro_bias_sigma_rad_s[0] < 0.5 * prior)
+        n = len(c.states)
+        p.reset_filter()
+        assert _wait_for(lambda: any(s.gyro_bias_sigma_rad_s[0] > 0.9 * prior for s in c.states[n:]))
+    finally:
+        p.stop()
     sig = np.array([s.gyro_bias_sigma_rad_s[0] for s in c.states])
     # after a reset the uncertainty jumps back to the prior
     assert np.any(np.diff(sig) > 0.5 * sig.max())
