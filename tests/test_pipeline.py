@@ -17,6 +17,13 @@ from drivers.sample import ImuSample
 from estimator.calibrator import CalibratorConfig
 
 
+def _wait_for(cond, timeout_s=20.0):
+    deadline = time.monotonic() + timeout_s
+    while not cond() and time.monotonic() < deadline:
+        time.sleep(0.02)
+    return cond()
+
+
 class Collect(Listener):
     def __init__(self, delay_s=0.0):
         self.samples, self.states, self.stopped, self.delay_s = 0, [], False, delay_s
@@ -47,8 +54,8 @@ def test_slow_listener_does_not_stall_sampling_and_sees_everything():
     fast, slow = Collect(), Collect(delay_s=0.02)
     wrapped = ThreadedListener(slow, "slow")
     p = Pipeline(fast_source(), listeners=[fast, wrapped]).start()
-    time.sleep(1.5)
-    assert p.stats.samples > 2000  # far more than a 20 ms/epoch consumer could keep up with
+    # far more than a 20 ms/epoch consumer could keep up with (waited for, not slept: CI may be slow)
+    assert _wait_for(lambda: p.stats.samples > 2000 and wrapped.max_backlog > 10)
     p.stop()
     assert fast.stopped and slow.stopped
     assert fast.samples == p.stats.samples
@@ -81,8 +88,10 @@ def test_injected_bias_reaches_calibrator_not_listeners():
 
     g = Grab()
     p = Pipeline(fast_source(), listeners=[g], inject_gyro_bias_dps=(3.0, 0.0, 0.0)).start()
-    time.sleep(1.0)
-    p.stop()
+    try:
+        assert _wait_for(lambda: p.last_state is not None and np.degrees(p.last_state.gyro_bias_rad_s[0]) > 2.0)
+    finally:
+        p.stop()
     assert abs(g.first.gyro_rad_s[0]) < np.radians(1.5)  # raw: the simulated bias is well under 1 deg/s
     assert np.degrees(p.last_state.gyro_bias_rad_s[0]) > 2.0
 
@@ -130,13 +139,6 @@ def test_non_increasing_times_are_skipped_for_the_calibrator():
     with pytest.raises(DeviceError):
         p.stop()
     assert p.stats.non_increasing == 60 and p.stats.calibrator_samples == 60
-
-
-def _wait_for(cond, timeout_s=20.0):
-    deadline = time.monotonic() + timeout_s
-    while not cond() and time.monotonic() < deadline:
-        time.sleep(0.02)
-    return cond()
 
 
 def test_reset_filter_starts_over():
