@@ -86,7 +86,15 @@ def real_recordings():
             continue
         ref = own_reference(rec)
         if ref is not None:
-            out.append((f"{p.parent.name}/{p.name}"[-28:], p, ref))
+            rel = p.relative_to(SHARED)
+            dataset = rel.parts[0].split("-")[0]
+            if dataset == "mobgap":
+                label = f"mobgap {'/'.join(rel.parts[1:-1])}"
+            elif len(list(p.parent.glob("*.csv"))) > 1:
+                label = f"{rel.parts[0]} {p.stem}"
+            else:
+                label = rel.parts[0]
+            out.append((label, p, ref))
     return out
 
 
@@ -161,7 +169,10 @@ def decoder_table() -> None:
         for k, v in items:
             if isinstance(v, (int, float)):
                 print(f"  {mod.split('.')[1]:16s} {k:22s} {v:12.0f}")
-                if "per_s" in k or mod != "firmware_bridge.bench":
+                if mod == "firmware_bridge.bench":
+                    if k == "decode_and_scale_samples_per_s":
+                        dec.append(f"bridge {v / 1000:.0f}k")
+                else:
                     dec.append(f"{k.split('.')[-1]} {v / 1000:.0f}k")
     MD[-1] += ", ".join(dec) + "."
     md()
