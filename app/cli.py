@@ -18,6 +18,7 @@ COMMANDS = {
     "devices": "List serial ports, HID devices and I2C chips that gyrocal knows.",
     "demo": "The whole app on the built-in virtual dev board.",
     "compare": "Run gyrocal and other calibrators side by side on one recording.",
+    "convert": "Convert between gyrocal CSV and MCAP (or import a published format).",
 }
 
 

@@ -108,3 +108,24 @@ def test_bad_reference_span_is_a_usage_error(walk_csv, capsys):
     assert e.value.code == 2
     assert main(["validate", str(path), "--reference", "10:900", "--no-progress"]) == 2
     assert "outside the recording" in capsys.readouterr().err
+
+
+def test_convert_csv_mcap_round_trip_is_exact(walk_csv, tmp_path):
+    from app.io import load_recording
+    from app.recorder import read_recording_mcap
+
+    path, w = walk_csv
+    m, c = tmp_path / "w.mcap", tmp_path / "back.csv"
+    assert main(["convert", str(path), str(m)]) == 0
+    assert main(["convert", str(m), str(c)]) == 0
+    a, b = load_recording(path), load_recording(c)
+    assert np.array_equal(a.t_s, b.t_s) and np.array_equal(a.gyro_rad_s, b.gyro_rad_s)
+    assert np.array_equal(a.accel_m_s2, b.accel_m_s2)
+    assert np.array_equal(np.isnan(a.mag_uT), np.isnan(b.mag_uT))
+    assert len(read_recording_mcap(m)) == len(a)
+
+
+def test_convert_refuses_an_unknown_output_suffix(walk_csv, tmp_path, capsys):
+    path, _ = walk_csv
+    assert main(["convert", str(path), str(tmp_path / "x.txt")]) == 2
+    assert "x.txt" in capsys.readouterr().err
