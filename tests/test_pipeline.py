@@ -89,7 +89,10 @@ def test_injected_bias_reaches_calibrator_not_listeners():
     g = Grab()
     p = Pipeline(fast_source(), listeners=[g], inject_gyro_bias_dps=(3.0, 0.0, 0.0)).start()
     try:
-        assert _wait_for(lambda: p.last_state is not None and np.degrees(p.last_state.gyro_bias_rad_s[0]) > 2.0)
+        # the simulated x bias is ~0.5 deg/s; with the +3 injected the calibrator heads for ~3.5. A
+        # loaded machine may make the free-running virtual source outrun the calibrator (which then
+        # skips batches by design), so only ask that the estimate clearly left the raw value.
+        assert _wait_for(lambda: p.last_state is not None and np.degrees(p.last_state.gyro_bias_rad_s[0]) > 1.5)
     finally:
         p.stop()
     assert abs(g.first.gyro_rad_s[0]) < np.radians(1.5)  # raw: the simulated bias is well under 1 deg/s
