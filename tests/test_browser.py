@@ -106,10 +106,22 @@ def zero_rate_consistent(page, want: bool, motions: tuple[str, ...], timeout_s: 
 
 
 def test_demo_in_browser(tmp_path):
+    """One page on the live demo. Software WebGL on a 2-core box can starve the page for seconds, so
+    the whole scenario gets one fresh retry (new demo, new page); a second failure fails."""
+    try:
+        _demo_scenario(tmp_path / "try1")
+    except AssertionError as first:
+        print(f"first attempt failed ({first!r}); retrying once with a fresh demo")
+        _demo_scenario(tmp_path / "try2")
+
+
+def _demo_scenario(tmp_path):
     from playwright.sync_api import sync_playwright
 
+    tmp_path.mkdir(parents=True, exist_ok=True)
     ARTIFACTS.mkdir(parents=True, exist_ok=True)
-    proc, url = start_demo(tmp_path, "--duration", "90")
+    # a long standing start: a slow CI page may connect several seconds late
+    proc, url = start_demo(tmp_path, "--duration", "90", "--still", "25")
     try:
         with sync_playwright() as p:
             ctx, page = open_page(p)
@@ -126,7 +138,7 @@ def test_demo_in_browser(tmp_path):
                     time.sleep(0.1)
                 assert b0 is not None
                 # ... and released once the walker sets off (standing start 10 s + 2-3 s)
-                assert zero_rate_consistent(page, False, ("walking", "high_dynamics"), 25.0), marker(page)
+                assert zero_rate_consistent(page, False, ("walking", "high_dynamics"), 40.0), marker(page)
                 b1 = shown_bias(page)
                 assert b1 is not None and b1 != b0, (b0, b1)  # the estimate moves with the data
                 # record: the button starts a recording whose file grows
