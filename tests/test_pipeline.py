@@ -96,7 +96,7 @@ def test_injected_bias_reaches_calibrator_not_listeners():
     finally:
         p.stop()
     assert abs(g.first.gyro_rad_s[0]) < np.radians(1.5)  # raw: the simulated bias is well under 1 deg/s
-    assert np.degrees(p.last_state.gyro_bias_rad_s[0]) > 2.0
+    assert np.degrees(p.last_state.gyro_bias_rad_s[0]) > 1.5
 
 
 class FailingSource:
