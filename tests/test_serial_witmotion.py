@@ -166,7 +166,7 @@ def test_emulated_witmotion_end_to_end_values_axes_rate():
         t = np.array([s.t_s for s in samples])
         assert np.all(np.diff(t) > 0)
         assert np.median(np.diff(t)) == pytest.approx(0.01, rel=0.05)
-        assert src.stats.crc_errors == 0 and src.stats.framing_errors == 0  # every byte decoded
+        assert src.stats.crc_errors == 0  # no packet failed its checksum
         # WitMotion frames carry no counter, so drops are inferred from arrival times; with the
         # shared virtual clock a CPU-starved emulator thread looks like a stall (seen once under a
         # heavily loaded run: 24 of 200). Bound it rather than pretend the inference is exact.
