@@ -248,7 +248,6 @@ class Calibrator:
         self._scale_learning = False
         self._t0 = float(t[0])
         self._yaw_rate_ema = 0.0
-        self._mag_ref_norm = None
         self._mag_ok_ema = 1.0
         self.n_mag_resets = 0
         self._ep_acc = None
@@ -303,8 +302,6 @@ class Calibrator:
             return dx is not None
 
         state = ms.state
-        every4 = True  # 5 Hz pseudo-observations (every filter epoch)
-        every2 = True  # 5 Hz accelerometer and magnetometer
         I3 = np.eye(3)
 
         # ---- level 1: windows (stride / anchor) ----------------------------------------
@@ -324,7 +321,7 @@ class Calibrator:
             sig = 0.3 + 0.3 * elapsed
             apply("pseudo_position", z, H, np.full(3, sig**2))
             self._start_window("free", t_end)
-        elif window_kind == "anchor" and every4:
+        elif window_kind == "anchor":
             z, H = self._displacement_obs(0.0)  # r = anchor (v_walk is held at zero)
             sig = 0.005 if state == "static" else 0.01 + 0.05 * ms.accel_std_m_s2
             apply("pseudo_position", z, H, np.full(3, sig**2))
@@ -332,22 +329,21 @@ class Calibrator:
                 self._start_window("anchor", t_end)
 
         # pseudo-velocity, R from the velocity variation seen over the last window
-        if every4:
+        H = np.zeros((3, N_STATES))
+        H[:, SL.vel] = I3
+        if state in ("static", "quasi_static"):
+            z = -np.array(self.v_n)
+            sig = 0.01 if state == "static" else 0.02 + 0.1 * ms.accel_std_m_s2
+        else:
+            H[:, SL.v_walk] = -I3
+            z = -(np.array(self.v_n) - self.v_walk)
+            sig = 0.1 + cfg.pseudo_velocity_gain * self._v_std
+        apply("pseudo_velocity", z, H, np.full(3, sig**2))
+        # v_walk: zero when still; vertical zero when walking (flat floor)
+        if state in ("static", "quasi_static"):
             H = np.zeros((3, N_STATES))
-            H[:, SL.vel] = I3
-            if state in ("static", "quasi_static"):
-                z = -np.array(self.v_n)
-                sig = 0.01 if state == "static" else 0.02 + 0.1 * ms.accel_std_m_s2
-            else:
-                H[:, SL.v_walk] = -I3
-                z = -(np.array(self.v_n) - self.v_walk)
-                sig = 0.1 + cfg.pseudo_velocity_gain * self._v_std
-            apply("pseudo_velocity", z, H, np.full(3, sig**2))
-            # v_walk: zero when still; vertical zero when walking (flat floor)
-            if state in ("static", "quasi_static"):
-                H = np.zeros((3, N_STATES))
-                H[:, SL.v_walk] = I3
-                apply("walk_level", -self.v_walk, H, np.full(3, 0.02**2), gate=False)
+            H[:, SL.v_walk] = I3
+            apply("walk_level", -self.v_walk, H, np.full(3, 0.02**2), gate=False)
 
         # zero angular rate when lying still (beyond the paper)
         if state == "static" and cfg.use_zero_rate:
@@ -362,7 +358,7 @@ class Calibrator:
             apply("zero_rate", w_meas - w_pred, H, R)
 
         # ---- level 2: accelerometer ------------------------------------------------------
-        if every2 and (cfg.accel_when_walking or state != "walking"):
+        if cfg.accel_when_walking or state != "walking":
             f_b = blk[-1, 4:7]
             sig_a = 0.05 + 0.3 * ms.accel_dev_m_s2 + cfg.accel_sigma_gain * ms.accel_std_m_s2
             if cfg.accel_coupling == "tight":
@@ -388,13 +384,13 @@ class Calibrator:
         if cfg.use_mag and mag_sample is not None:
             C_at = quat_to_dcm(q_at_mag)
             if not self.mag_ready:
-                if every2:
-                    self.mag_collector.add(t_end, mag_sample, C_at[2, :])
-                if self._epoch_counter % 10 == 0:  # once a second
+                self.mag_collector.add(t_end, mag_sample, C_at[2, :])
+                # output epochs that are multiples of 10 and filter epochs coincide every 3 s
+                if self._epoch_counter % 10 == 0:
                     fit = self.mag_collector.fit()
                     if fit is not None:
                         self._init_mag(fit, mag_sample, C_at)
-            elif every2:
+            else:
                 ok = self._mag_update(mag_sample, C_at, t_end, apply, records)
                 self._mag_ok_ema += 0.02 * ((1.0 if ok else 0.0) - self._mag_ok_ema)
                 if self._mag_ok_ema < 0.3:
@@ -663,8 +659,6 @@ class Calibrator:
         P[iz, iz] = (20 * DEG) ** 2
         self.kf.consider[SL.mag_hard_iron] = False
         self.kf.consider[SL.mag_field] = False
-        self._mag_ref_norm = fit.field_uT
-        self._mag_ref_dip = B_d / fit.field_uT
         self.mag_ready = True
         self._mag_ok_ema = 1.0
 
