@@ -139,6 +139,17 @@ class MagChip(Protocol):
         ...
 
 
+def read_fifo_burst(tr: I2CTransport, reg: int, units: int, unit_bytes: int, max_units: int) -> bytes:
+    """Read ``units`` whole FIFO entries of ``unit_bytes`` from the FIFO data register ``reg``, at most
+    ``max_units`` per transfer (the transport splits transfers over 32 bytes into ``i2c_rdwr``)."""
+    chunks = []
+    while units > 0:
+        k = min(units, max_units)
+        chunks.append(tr.read_regs(reg, k * unit_bytes))
+        units -= k
+    return b"".join(chunks)
+
+
 def check_whoami(tr: I2CTransport, reg: int, expected: int | Sequence[int], chip: str,
                  value: int | None = None) -> int:
     """Read (or take) the identity register and raise the one-line DeviceError on a mismatch."""

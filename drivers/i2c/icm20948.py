@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from .base import (DEG_TO_RAD, G0_M_S2, IDENTITY, ChipSettings, ImuBatch, ImuConfig, apply_mount,
-                   check_whoami, pick_lpf, pick_range)
+                   check_whoami, pick_lpf, pick_range, read_fifo_burst)
 from .transport import I2CTransport
 
 __all__ = ["Icm20948", "decode_icm20948_fifo", "BANK0", "BANK2"]
@@ -121,12 +121,7 @@ class Icm20948:
         if count >= self.fifo_size - FRAME_BYTES + 1:
             self.reset_fifo(tr)
             return ImuBatch.empty(), True
-        frames = count // FRAME_BYTES
-        chunks = []
-        while frames > 0:
-            k = min(frames, self.max_burst_frames)
-            chunks.append(tr.read_regs(BANK0["FIFO_R_W"], k * FRAME_BYTES))
-            frames -= k
-        if not chunks:
+        data = read_fifo_burst(tr, BANK0["FIFO_R_W"], count // FRAME_BYTES, FRAME_BYTES, self.max_burst_frames)
+        if not data:
             return ImuBatch.empty(), False
-        return decode_icm20948_fifo(b"".join(chunks), s.gyro_lsb_rad_s, s.accel_lsb_m_s2, self.mat_bs), False
+        return decode_icm20948_fifo(data, s.gyro_lsb_rad_s, s.accel_lsb_m_s2, self.mat_bs), False

@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from .base import (DEG_TO_RAD, G0_M_S2, IDENTITY, ChipSettings, ImuBatch, ImuConfig, apply_mount,
-                   check_whoami, pick_lpf, pick_odr, pick_range)
+                   check_whoami, pick_lpf, pick_odr, pick_range, read_fifo_burst)
 from .transport import I2CTransport
 
 __all__ = ["Icm42688", "decode_icm42688_fifo", "REG", "PACKET_DTYPE"]
@@ -109,12 +109,7 @@ class Icm42688:
         if status & INT_FIFO_FULL or count > FIFO_SIZE - PACKET_BYTES:
             self.flush(tr)
             return ImuBatch.empty(), True
-        packets = count // PACKET_BYTES
-        chunks = []
-        while packets > 0:
-            k = min(packets, self.max_burst_packets)
-            chunks.append(tr.read_regs(REG["FIFO_DATA"], k * PACKET_BYTES))
-            packets -= k
-        if not chunks:
+        data = read_fifo_burst(tr, REG["FIFO_DATA"], count // PACKET_BYTES, PACKET_BYTES, self.max_burst_packets)
+        if not data:
             return ImuBatch.empty(), False
-        return decode_icm42688_fifo(b"".join(chunks), s.gyro_lsb_rad_s, s.accel_lsb_m_s2, self.mat_bs), False
+        return decode_icm42688_fifo(data, s.gyro_lsb_rad_s, s.accel_lsb_m_s2, self.mat_bs), False

@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 
 from .base import (DEG_TO_RAD, G0_M_S2, IDENTITY, ChipSettings, ImuBatch, ImuConfig, apply_mount,
-                   check_whoami, pick_lpf, pick_odr, pick_range)
+                   check_whoami, pick_lpf, pick_odr, pick_range, read_fifo_burst)
 from .transport import I2CTransport
 
 __all__ = ["Lsm6dsox", "decode_lsm6dsox_fifo", "REG"]
@@ -137,14 +137,10 @@ class Lsm6dsox:
         if st2 & STATUS2_OVR or words >= FIFO_WORDS:
             self.reset_fifo(tr)
             return ImuBatch.empty(), True
-        chunks = []
-        while words > 0:
-            k = min(words, self.max_burst_words)
-            chunks.append(tr.read_regs(REG["FIFO_DATA_OUT_TAG"], k * WORD_BYTES))
-            words -= k
-        if not chunks:
+        data = read_fifo_burst(tr, REG["FIFO_DATA_OUT_TAG"], words, WORD_BYTES, self.max_burst_words)
+        if not data:
             return ImuBatch.empty(), False
-        batch = decode_lsm6dsox_fifo(b"".join(chunks), s.gyro_lsb_rad_s, s.accel_lsb_m_s2, self.mat_bs,
+        batch = decode_lsm6dsox_fifo(data, s.gyro_lsb_rad_s, s.accel_lsb_m_s2, self.mat_bs,
                                      self.last_temp_C)
         self.last_temp_C = batch.temp_after_C
         return batch, False

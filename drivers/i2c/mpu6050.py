@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .base import (DEG_TO_RAD, G0_M_S2, IDENTITY, ChipSettings, ImuBatch, ImuConfig, apply_mount,
-                   check_whoami, pick_lpf, pick_range)
+                   check_whoami, pick_lpf, pick_range, read_fifo_burst)
 from .transport import I2CTransport
 
 __all__ = ["MpuVariant", "MPU6050", "MPU6500", "MPU9250", "MpuImu", "decode_mpu_fifo", "REG",
@@ -142,15 +142,10 @@ class MpuImu:
         if status & INT_FIFO_OFLOW or count >= self.fifo_size - FRAME_BYTES + 1:
             self.reset_fifo(tr)
             return ImuBatch.empty(), True
-        frames = count // FRAME_BYTES
-        chunks = []
-        while frames > 0:
-            k = min(frames, self.max_burst_frames)
-            chunks.append(tr.read_regs(REG["FIFO_R_W"], k * FRAME_BYTES))
-            frames -= k
-        if not chunks:
+        data = read_fifo_burst(tr, REG["FIFO_R_W"], count // FRAME_BYTES, FRAME_BYTES, self.max_burst_frames)
+        if not data:
             return ImuBatch.empty(), False
-        return decode_mpu_fifo(b"".join(chunks), s.gyro_lsb_rad_s, s.accel_lsb_m_s2, self.variant,
+        return decode_mpu_fifo(data, s.gyro_lsb_rad_s, s.accel_lsb_m_s2, self.variant,
                                self.mat_bs), False
 
 
