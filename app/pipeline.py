@@ -125,6 +125,23 @@ def samples_to_arrays(samples: list[ImuSample]):
     return t, g, a, m, temp
 
 
+def run_until(done: threading.Event, stop: Callable[[], None], duration_s: float | None,
+              should_stop: Callable[[], bool] | None = None) -> None:
+    """Wait until ``done`` is set, ``duration_s`` has passed (None: no limit) or ``should_stop()``,
+    checking every 0.1 s; then call ``stop`` (always, also on an exception)."""
+    t_end = None if duration_s is None else time.monotonic() + duration_s
+    try:
+        while not done.is_set():
+            if should_stop is not None and should_stop():
+                break
+            left = 0.1 if t_end is None else min(0.1, t_end - time.monotonic())
+            if left <= 0:
+                break
+            done.wait(left)
+    finally:
+        stop()
+
+
 @dataclass
 class PipelineStats:
     samples: int = 0
@@ -225,17 +242,7 @@ class Pipeline:
 
     def run_for(self, duration_s: float | None, should_stop: Callable[[], bool] | None = None) -> None:
         """Block for ``duration_s`` (None = until the source fails or ``should_stop()``), then stop."""
-        t_end = None if duration_s is None else time.monotonic() + duration_s
-        try:
-            while not self._done.is_set():
-                if should_stop is not None and should_stop():
-                    break
-                left = 0.1 if t_end is None else min(0.1, t_end - time.monotonic())
-                if left <= 0:
-                    break
-                self._done.wait(left)
-        finally:
-            self.stop()
+        run_until(self._done, self.stop, duration_s, should_stop)
 
     def stop(self) -> None:
         """Stop sampling, let the calibrator finish its queue and last epoch, stop the listeners.

@@ -25,7 +25,7 @@ from drivers.source import DeviceInfo, LinkStats
 from estimator.calibrator import Calibrator, CalibratorConfig
 
 from .io.recording import Recording
-from .pipeline import Listener, PipelineStats
+from .pipeline import Listener, PipelineStats, run_until
 
 __all__ = ["ReplayPlayer", "run_replay_view"]
 
@@ -158,17 +158,7 @@ class ReplayPlayer:
         return self._finished
 
     def run_for(self, duration_s: float | None, should_stop: Callable[[], bool] | None = None) -> None:
-        t_end = None if duration_s is None else time.monotonic() + duration_s
-        try:
-            while not self._done.is_set():
-                if should_stop is not None and should_stop():
-                    break
-                left = 0.1 if t_end is None else min(0.1, t_end - time.monotonic())
-                if left <= 0:
-                    break
-                self._done.wait(left)
-        finally:
-            self.stop()
+        run_until(self._done, self.stop, duration_s, should_stop)
 
     def stop(self) -> None:
         self._stop.set()
