@@ -69,6 +69,9 @@ def reference_from(rec, span_s=None, path=""):
             raise GyrocalError(f"{path}: reference {span_s[0]}:{span_s[1]} s is outside the recording "
                                f"(0:{rec.duration_s:.1f} s)")
         periods = [(a, b)]
+    elif (rec.meta or {}).get("marked_reference_s") is not None:  # marked in the view while recording
+        a, b = rec.meta["marked_reference_s"]
+        periods = [(max(float(a), t0), min(float(b), float(rec.t_s[-1])))]
     else:
         p = final_reference_period(rec.t_s, rec.gyro_rad_s, rec.accel_m_s2)
         periods = [p] if p is not None else []
@@ -103,6 +106,8 @@ def resolve_reference(rec, path, span_s=None, ref_files=None, inject_dps=None, *
                            "give one with --reference START:END or --reference-file F")
     a, b = periods[0]
     desc = f"{a - rec.t_s[0]:.1f}-{b - rec.t_s[0]:.1f} s"
+    if span_s is None and (rec.meta or {}).get("marked_reference_s") is not None:
+        desc += " (marked in the view)"
     t_end = a
     if span_s is None and a - rec.t_s[0] < STATIC_THROUGHOUT_S:
         # Static from (almost) the start: nothing precedes the reference; score the whole recording

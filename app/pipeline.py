@@ -46,6 +46,13 @@ class Listener:
     def on_state(self, state: CalibrationState) -> None:
         """One calibrator epoch, on the calibrator thread. Return quickly."""
 
+    def on_raw(self, kind: str, frames: list[tuple[int, bytes]]) -> None:
+        """Raw device frames as read off the transport (``drivers.raw.RawTap``): ``kind`` names the
+        framing, each frame is (host receive time ns, bytes). On the source thread. Return quickly."""
+
+    def on_annotation(self, kind: str, payload: dict[str, Any]) -> None:
+        """A user annotation (e.g. ``"reference"``: a marked static period), from a control thread."""
+
     def on_error(self, exc: BaseException) -> None:
         """The source or the calibrator failed; the pipeline is stopping."""
 
@@ -84,6 +91,12 @@ class ThreadedListener(Listener):
     def on_state(self, state):
         self._put(("e", state))
 
+    def on_raw(self, kind, frames):
+        self._put(("r", (kind, frames)))
+
+    def on_annotation(self, kind, payload):
+        self._put(("a", (kind, payload)))
+
     def on_error(self, exc):
         self._put(("x", exc))
 
@@ -107,6 +120,10 @@ class ThreadedListener(Listener):
                     self.inner.on_samples(payload)
                 elif kind == "e":
                     self.inner.on_state(payload)
+                elif kind == "r":
+                    self.inner.on_raw(*payload)
+                elif kind == "a":
+                    self.inner.on_annotation(*payload)
                 else:
                     self.inner.on_error(payload)
             except BaseException as exc:  # noqa: BLE001 - reported to the owner at stop()
@@ -214,6 +231,11 @@ class Pipeline:
         """Start a new calibrator (same config) at the next batch."""
         self._reset.set()
 
+    def annotate(self, kind: str, payload: dict[str, Any]) -> None:
+        """Hand a user annotation to every listener (the recorder writes it to ``/annotations``)."""
+        for lis in list(self.listeners):
+            lis.on_annotation(kind, payload)
+
     def start(self) -> Pipeline:
         self.source.open()
         if self._configure is not None:
@@ -295,6 +317,11 @@ class Pipeline:
         try:
             while not self._stop.is_set():
                 batch = self.source.read(self._read_timeout_s)
+                tap = getattr(self.source, "raw", None)
+                frames = tap.take() if tap is not None else None
+                if frames:
+                    for lis in self.listeners:
+                        lis.on_raw(tap.kind, frames)
                 if not batch:
                     continue
                 st.samples += len(batch)

@@ -9,6 +9,8 @@ progress is also closed every ``flush_interval_s`` so that a crash loses well un
 | ``/calibration/state`` | ``gyrocal.CalibrationState`` (jsonschema) | ``json`` | one ``estimator.types.CalibrationState`` per epoch, without records |
 | ``/calibration/updates`` | ``gyrocal.UpdateRecords`` (jsonschema) | ``json`` | ``{"t_s", "records": [UpdateRecord...]}`` per epoch |
 | ``/link/stats`` | ``gyrocal.LinkStats`` (jsonschema) | ``json`` | ``drivers.source.LinkStats`` once per second |
+| ``/device/raw`` | none | ``application/octet-stream`` | one raw device frame per message, as read off the transport (``drivers.raw``); channel metadata ``kind`` (``serial-bytes``, ``hid-report``, ``i2c-read``), ``driver``; ``log_time`` = host receive time |
+| ``/annotations`` | ``gyrocal.Annotation`` (jsonschema) | ``json`` | ``{"kind", ...}``: user marks, e.g. ``{"kind": "reference", "t0_s", "t1_s", "bias_rad_s", "std_rad_s", "n"}`` (a static reference period marked in the view; ``gyrocal validate`` uses the last one) |
 
 Metadata records (written first, so that a cut file keeps them): ``device`` (DeviceInfo fields),
 ``gyrocal`` (version, injected bias deg/s, context, notes, sim description).
@@ -36,7 +38,7 @@ from .io.recording import Recording
 from .pipeline import Listener
 
 __all__ = [
-    "McapRecorder", "read_recording_mcap", "recover_mcap", "write_recording_mcap",
+    "McapRecorder", "read_recording_mcap", "read_raw_frames", "recover_mcap", "write_recording_mcap",
     "default_recording_path", "SAMPLE_STRUCT", "CHUNK_SIZE", "gyrocal_version",
 ]
 
@@ -50,6 +52,8 @@ TOPIC_IMU = "/imu"
 TOPIC_STATE = "/calibration/state"
 TOPIC_UPDATES = "/calibration/updates"
 TOPIC_LINK = "/link/stats"
+TOPIC_RAW = "/device/raw"
+TOPIC_ANNOTATIONS = "/annotations"
 _NAN3 = (math.nan, math.nan, math.nan)
 
 
@@ -131,6 +135,12 @@ class McapRecorder(Listener):
                                                      _json_schema("UpdateRecords")))
         self._ch_link = w.register_channel(
             TOPIC_LINK, "json", w.register_schema("gyrocal.LinkStats", "jsonschema", _json_schema("LinkStats")))
+        self._ch_ann = w.register_channel(
+            TOPIC_ANNOTATIONS, "json", w.register_schema("gyrocal.Annotation", "jsonschema",
+                                                         _json_schema("Annotation")))
+        self._ch_raw: dict[str, int] = {}  # kind -> channel, registered with the first frame
+        self.raw_frames_written = 0
+        self._mono_to_wall_ns = time.time_ns() - time.monotonic_ns()
         self._seq = 0
         self._guard(w.flush)
 
@@ -180,6 +190,33 @@ class McapRecorder(Listener):
 
     def on_samples(self, samples: list[ImuSample]) -> None:
         self.write_samples(samples)
+
+    def on_raw(self, kind: str, frames: list[tuple[int, bytes]]) -> None:
+        self._guard(self._write_raw, kind, frames)
+
+    def _write_raw(self, kind: str, frames: list[tuple[int, bytes]]) -> None:
+        ch = self._ch_raw.get(kind)
+        if ch is None:
+            info = self.source.info if self.source is not None else self._device_info
+            ch = self._ch_raw[kind] = self._w.register_channel(
+                TOPIC_RAW, "application/octet-stream", 0,
+                {"kind": kind, "driver": getattr(info, "driver", "") or ""})
+        off = self._mono_to_wall_ns
+        for t_ns, data in frames:
+            wall = t_ns + off
+            self._w.add_message(ch, log_time=wall, data=data, publish_time=wall)
+        self.raw_frames_written += len(frames)
+        self._maybe_flush()
+
+    def on_annotation(self, kind: str, payload: dict[str, Any]) -> None:
+        self._guard(self._write_annotation, kind, payload)
+
+    def _write_annotation(self, kind: str, payload: dict[str, Any]) -> None:
+        body = {"kind": kind, **payload}
+        t = payload.get("t1_s", payload.get("t_s", 0.0))
+        self._w.add_message(self._ch_ann, log_time=time.time_ns(), data=json.dumps(body).encode(),
+                            publish_time=max(0, int(float(t) * 1e9)))
+        self._w.flush()  # a mark is rare and precious: out of the chunk in progress at once
 
     def on_state(self, state) -> None:
         self._guard(self._write_state, state)
@@ -272,6 +309,10 @@ def read_recording_mcap(path) -> Recording:
         raise InputFormatError(path, f"cannot open ({err.strerror or err})") from err
     imu_ids: set[int] = set()
     state_ids: set[int] = set()
+    ann_ids: set[int] = set()
+    raw_ids: dict[int, str] = {}
+    raw_counts: dict[str, int] = {}
+    annotations: list[dict[str, Any]] = []
     chunks: list[bytes] = []
     meta: dict[str, Any] = {"format": "gyrocal-mcap", "truncated": None}
     n_states = 0
@@ -285,11 +326,23 @@ def read_recording_mcap(path) -> Recording:
                     chunks.append(rec.data)
                 elif rec.channel_id in state_ids:
                     n_states += 1
+                elif rec.channel_id in raw_ids:
+                    k = raw_ids[rec.channel_id]
+                    raw_counts[k] = raw_counts.get(k, 0) + 1
+                elif rec.channel_id in ann_ids:
+                    try:
+                        annotations.append(json.loads(rec.data))
+                    except ValueError:
+                        pass  # a damaged mark is not worth losing the recording for
             elif isinstance(rec, Channel):
                 if rec.topic == TOPIC_IMU and rec.message_encoding == ENC_STRUCT:
                     imu_ids.add(rec.id)
                 elif rec.topic == TOPIC_STATE:
                     state_ids.add(rec.id)
+                elif rec.topic == TOPIC_ANNOTATIONS:
+                    ann_ids.add(rec.id)
+                elif rec.topic == TOPIC_RAW:
+                    raw_ids[rec.id] = dict(rec.metadata).get("kind", "")
             elif isinstance(rec, Metadata):
                 meta[rec.name] = dict(rec.metadata)
     if not imu_ids:
@@ -310,6 +363,10 @@ def read_recording_mcap(path) -> Recording:
     mag = v[:, 7:10].copy()
     temp = v[:, 10].copy()
     meta["states"] = n_states
+    meta["raw_frames"] = raw_counts
+    meta["annotations"] = annotations
+    refs = [a for a in annotations if a.get("kind") == "reference" and "t0_s" in a and "t1_s" in a]
+    meta["marked_reference_s"] = (float(refs[-1]["t0_s"]), float(refs[-1]["t1_s"])) if refs else None
     meta["dropped_before"] = int(arr["dropped"][keep].sum())
     dev = meta.get("device", {})
     if dev:
@@ -326,6 +383,28 @@ def read_recording_mcap(path) -> Recording:
         temp_C=None if np.isnan(temp).all() else temp,
         meta=meta, path=path,
     )
+
+
+def read_raw_frames(path) -> list[tuple[str, int, bytes]]:
+    """The ``/device/raw`` frames of a gyrocal MCAP (also a cut one): (kind, host wall time ns, bytes)."""
+    from mcap.records import Channel, Message
+
+    path = Path(path)
+    try:
+        f = open(path, "rb")
+    except OSError as err:
+        raise InputFormatError(path, f"cannot open ({err.strerror or err})") from err
+    raw_ids: dict[int, str] = {}
+    out: list[tuple[str, int, bytes]] = []
+    with f:
+        for kind, rec in _iter_records(f, path):
+            if kind == "end":
+                break
+            if isinstance(rec, Channel) and rec.topic == TOPIC_RAW:
+                raw_ids[rec.id] = dict(rec.metadata).get("kind", "")
+            elif isinstance(rec, Message) and rec.channel_id in raw_ids:
+                out.append((raw_ids[rec.channel_id], rec.log_time, bytes(rec.data)))
+    return out
 
 
 def recover_mcap(src, dst) -> dict[str, Any]:

@@ -135,6 +135,11 @@ class ReplayPlayer:
             self._seek_to = min(max(float(t_s), 0.0), self.duration_s)
         self._wake.set()
 
+    def annotate(self, kind: str, payload: dict) -> None:
+        """Hand a user annotation to the listeners (as ``Pipeline.annotate``)."""
+        for lis in list(self.listeners):
+            lis.on_annotation(kind, payload)
+
     def reset_filter(self) -> None:
         """A fresh calibrator from the current position on (no fast-forward)."""
         with self._lock:

@@ -7,10 +7,19 @@ scene is ``q_vb = q_vn (x) q_nb = (-x, w, -z, y)`` for ``q_nb = (w, x, y, z)``. 
 red arrow and a label along +x. The phone box is drawn in its body frame (Android axes: x right,
 y up along the screen, z out of the screen), 75 x 150 x 8 mm, with a light screen face on +z.
 
-Threads. ``BenchView`` is a pipeline ``Listener``: ``on_state`` only stores the newest state and
-appends to a bounded history (never blocks); a render thread pushes the scene and text at
-``scene_hz`` (20 Hz) and the plot at ``plot_hz`` (<= 5 Hz), so a slow browser costs frames, never
+Threads. ``BenchView`` is a pipeline ``Listener``: ``on_state`` only stores the newest state,
+appends to bounded histories and wakes the render thread (never blocks). The render thread pushes
+each new state's attitude, constraint indicators and the ``#bench-state`` marker as soon as it
+arrives (at most ``scene_hz``, 20 Hz), the text panels at ``text_hz`` (4 Hz) and the plots, the
+constraint timeline and the walked path at ``plot_hz`` (<= 5 Hz): the browser re-renders markdown and
+re-reads whole plot arrays, so those go slower than the scene. A slow browser costs frames, never
 samples. The server binds 127.0.0.1 unless another host is asked for explicitly.
+
+Reference. A static reference (the gyro mean over a period the user held the device still) is
+drawn as dashed lines on the bias plot, and the status shows the estimate's error against it. Live,
+the user marks it ("Start reference period" / "End reference period"); the period is also written to
+the recording in progress (``/annotations``), where ``gyrocal validate`` finds it. In a replay the
+recording's marked period, or else the detected final quasi-static period, is the reference.
 """
 
 from __future__ import annotations
@@ -26,11 +35,12 @@ from typing import Any
 
 import numpy as np
 
-from estimator.types import CONSTRAINTS, CalibrationState
+from estimator.types import CONSTRAINTS, MOTION_STATES, CalibrationState
 
 from .pipeline import Listener, Pipeline, ThreadedListener
 
-__all__ = ["q_viser_from_q_nb", "ViewModel", "BenchView", "run_view_app", "CONSTRAINT_LABELS"]
+__all__ = ["q_viser_from_q_nb", "ViewModel", "BenchView", "run_view_app", "CONSTRAINT_LABELS",
+           "ReferenceMarker"]
 
 DEG = math.pi / 180.0
 
@@ -46,6 +56,13 @@ CONSTRAINT_LABELS = {
 }
 
 
+TIMELINE_ROWS = ("motion",) + CONSTRAINTS  # bottom to top in the timeline strip
+MOTION_LEVEL = {m: i for i, m in enumerate(MOTION_STATES)}
+TIMELINE_LABELS = {"motion": "motion", "zero_rate": "zero rate", "pseudo_position": "pseudo-pos.",
+                   "pseudo_velocity": "pseudo-vel.", "stride": "stride", "walk_level": "walk level",
+                   "accel_tight": "accel. tight", "accel_loose": "accel. loose", "mag": "magnetometer"}
+
+
 def q_viser_from_q_nb(q_nb) -> tuple[float, float, float, float]:
     """Body -> viser world (North-West-Up) from body -> NED, both Hamilton wxyz (module docstring)."""
     w, x, y, z = (float(v) for v in q_nb)
@@ -56,11 +73,20 @@ class ViewModel:
     """What the page shows, built from calibrator states and pipeline counters (no viser here).
 
     ``history_s``: plot window; the plot keeps at most ``max_points`` points (older ones are
-    decimated away by dropping every other point when full)."""
+    decimated away by dropping every other point when full). The constraint timeline keeps the last
+    ``timeline_s`` of device time in ``timeline_bin_s`` bins (a constraint counts as active in a bin
+    if any epoch in it used it; the motion level is the bin's highest); the walked path keeps a
+    horizontal position every ``path_every_s`` for the last ``path_s``."""
 
-    def __init__(self, history_s: float = 120.0, max_points: int = 600) -> None:
+    def __init__(self, history_s: float = 120.0, max_points: int = 600, timeline_s: float = 180.0,
+                 timeline_bin_s: float = 0.5, path_s: float = 300.0, path_every_s: float = 0.5) -> None:
         self.history_s = history_s
         self.max_points = max_points
+        self.timeline_bin_s = timeline_bin_s
+        self._timeline: collections.deque = collections.deque(maxlen=max(1, int(timeline_s / timeline_bin_s)))
+        self.path_every_s = path_every_s
+        self._path: collections.deque = collections.deque(maxlen=max(2, int(path_s / path_every_s)))
+        self.reference: dict[str, Any] | None = None  # {"t0_s", "t1_s", "bias_rad_s", "std_rad_s", "n", "source"}
         self._lock = threading.Lock()
         self.state: CalibrationState | None = None
         self.n_states = 0
@@ -80,6 +106,17 @@ class ViewModel:
             self.last_record.clear()
             self.counts = {c: [0, 0] for c in CONSTRAINTS}
             self.active = ()
+            self._timeline.clear()
+            self._path.clear()
+
+    def set_reference(self, t0_s: float, t1_s: float, bias_rad_s, std_rad_s=None, n: int = 0,
+                      source: str = "marked") -> None:
+        """A static reference: gyro mean (rad/s) over device time ``t0_s``..``t1_s``."""
+        with self._lock:
+            self.reference = {"t0_s": float(t0_s), "t1_s": float(t1_s),
+                              "bias_rad_s": tuple(float(v) for v in bias_rad_s),
+                              "std_rad_s": None if std_rad_s is None else tuple(float(v) for v in std_rad_s),
+                              "n": int(n), "source": source}
 
     def push(self, s: CalibrationState) -> None:
         with self._lock:
@@ -97,6 +134,19 @@ class ViewModel:
             if len(self._hist) > self.max_points:  # thin out: keep every other point, halve the rate
                 self._hist = collections.deque(list(self._hist)[::2])
                 self._decim *= 2
+            mask = 0
+            for c in self.active:
+                mask |= 1 << (CONSTRAINTS.index(c) if c in CONSTRAINTS else 0)
+            level = MOTION_LEVEL.get(s.motion, 0)
+            tb = math.floor(s.t_s / self.timeline_bin_s) * self.timeline_bin_s
+            tl = self._timeline
+            if tl and tl[-1][0] == tb:
+                _, lv, mk = tl[-1]
+                tl[-1] = (tb, max(lv, level), mk | mask)
+            else:
+                tl.append((tb, level, mask))
+            if not self._path or s.t_s - self._path[-1][0] >= self.path_every_s:
+                self._path.append((s.t_s, s.pos_n_m[0], s.pos_n_m[1]))
 
     def plot_arrays(self, inject_dps=(0.0, 0.0, 0.0)) -> tuple[np.ndarray, ...]:
         """(t, bx, by, bz, bx-s, bx+s, by-s, by+s, bz-s, bz+s) in s and deg/s (injected part removed)."""
@@ -109,6 +159,39 @@ class ViewModel:
         for i in range(3):
             out += [b[:, i] - sg[:, i], b[:, i] + sg[:, i]]
         return tuple(out)
+
+    def reference_arrays(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+        """The reference (deg/s) as three constant series on the plot's time base, or None."""
+        ref = self.reference
+        if ref is None:
+            return None
+        return tuple(np.full(t.shape, v / DEG) for v in ref["bias_rad_s"])  # type: ignore[return-value]
+
+    def timeline_arrays(self) -> tuple[np.ndarray, ...]:
+        """(t, motion, zero_rate, ..., mag): one logic trace per row of ``TIMELINE_ROWS``.
+
+        Row k sits at y = k; a constraint is y = k + 0.7 while active and k otherwise; the motion row
+        steps from 0 (static) to 0.7 (high dynamics)."""
+        with self._lock:
+            tl = list(self._timeline)
+        n = len(tl)
+        t = np.fromiter((b[0] for b in tl), float, n)
+        level = np.fromiter((b[1] for b in tl), float, n)
+        mask = np.fromiter((b[2] for b in tl), np.int64, n)
+        out = [t, level * (0.7 / max(len(MOTION_STATES) - 1, 1))]
+        for k in range(len(CONSTRAINTS)):
+            out.append((k + 1) + 0.7 * ((mask >> k) & 1).astype(float))
+        return tuple(out)
+
+    def path_segments_m(self) -> np.ndarray:
+        """The walked path as line segments (N-1, 2, 3) in the viser frame (North-West-Up), metres
+        relative to the newest position (the phone sits at its head)."""
+        with self._lock:
+            p = np.array(self._path, float).reshape(-1, 3)
+        if p.shape[0] < 2:
+            return np.zeros((1, 2, 3), np.float32)
+        xy = np.column_stack([p[:, 1] - p[-1, 1], -(p[:, 2] - p[-1, 2]), np.zeros(p.shape[0])])
+        return np.stack([xy[:-1], xy[1:]], axis=1).astype(np.float32)
 
     def constraint_rows(self) -> list[dict[str, Any]]:
         with self._lock:
@@ -156,6 +239,12 @@ class ViewModel:
             lines.append("**bias** (deg/s) " + "  ".join(
                 f"{ax} {b[i]:+.3f} ± {sg[i]:.3f}{' ✓' if s.published[i] else ''}" for i, ax in enumerate("xyz")))
             lines.append("**scale** " + "  ".join(f"{v:+.4f}" for v in s.gyro_scale))
+            ref = self.reference
+            if ref is not None:
+                rb = np.asarray(ref["bias_rad_s"]) / DEG
+                lines.append(f"**reference** ({ref['source']}, {ref['t0_s']:.1f}-{ref['t1_s']:.1f} s) " + "  ".join(
+                    f"{ax} {rb[i]:+.3f}" for i, ax in enumerate("xyz")) + " · **error** " + "  ".join(
+                    f"{ax} {b[i] - rb[i]:+.3f}" for i, ax in enumerate("xyz")))
         else:
             lines.append("**motion** waiting for data")
         if any(inject_dps):
@@ -166,12 +255,71 @@ class ViewModel:
         return "  \n".join(lines)
 
 
+class ReferenceMarker:
+    """Mean and spread of the raw gyro between ``start`` and ``stop`` (fed on the source thread).
+
+    The gyro is the device's raw reading (no injected bias): it is what the estimate, with the
+    injected part removed, converges to."""
+
+    def __init__(self) -> None:
+        self._lock = threading.Lock()
+        self.active = False
+        self._reset()
+
+    def _reset(self) -> None:
+        self.n = 0
+        self._sum = [0.0, 0.0, 0.0]
+        self._sq = [0.0, 0.0, 0.0]
+        self.t0_s = math.nan
+        self.t1_s = math.nan
+
+    def start(self) -> None:
+        with self._lock:
+            self._reset()
+            self.active = True
+
+    def add(self, samples) -> None:
+        if not self.active:
+            return
+        with self._lock:
+            if not self.active:
+                return
+            sm, sq = self._sum, self._sq
+            for smp in samples:
+                g = smp.gyro_rad_s
+                for i in range(3):
+                    sm[i] += g[i]
+                    sq[i] += g[i] * g[i]
+            if samples:
+                if self.n == 0:
+                    self.t0_s = samples[0].t_s
+                self.t1_s = samples[-1].t_s
+                self.n += len(samples)
+
+    def stop(self) -> dict[str, Any] | None:
+        """End the period: {"t0_s", "t1_s", "bias_rad_s", "std_rad_s", "n"} (None: < 2 samples)."""
+        with self._lock:
+            self.active = False
+            n = self.n
+            if n < 2:
+                return None
+            mean = [v / n for v in self._sum]
+            std = [math.sqrt(max(q / n - m * m, 0.0)) for q, m in zip(self._sq, mean)]
+            return {"t0_s": self.t0_s, "t1_s": self.t1_s, "bias_rad_s": mean, "std_rad_s": std, "n": n}
+
+
 class _ViewListener(Listener):
-    def __init__(self, model: ViewModel) -> None:
+    def __init__(self, model: ViewModel, marker: ReferenceMarker, wake: threading.Event) -> None:
         self.model = model
+        self.marker = marker
+        self.wake = wake
+
+    def on_samples(self, samples):
+        self.marker.add(samples)
 
     def on_state(self, state):
         self.model.push(state)
+        self.wake.set()
 
 
 class BenchView:
@@ -185,11 +333,15 @@ class BenchView:
 
     The hidden marker ``#bench-state`` carries machine-readable state for scripts and tests:
     ``data-tick`` (renders so far), ``data-t`` (device time of the state shown, s), ``data-motion``,
-    ``data-active`` (comma-separated constraints), ``data-bias`` (deg/s, x,y,z), ``data-recording``.
+    ``data-active`` (comma-separated constraints), ``data-bias`` (deg/s, x,y,z), ``data-recording``,
+    ``data-reference`` (deg/s, x,y,z; empty until known).
     """
 
+    PATH_SCALE = 20.0
+
     def __init__(self, pipe: Pipeline | None = None, *, host: str = "127.0.0.1", port: int = 8080,
-                 scene_hz: float = 20.0, plot_hz: float = 4.0, record_dir: str | Path = "recordings",
+                 scene_hz: float = 20.0, text_hz: float = 4.0, plot_hz: float = 4.0,
+                 record_dir: str | Path = "recordings",
                  context: str | None = None, sim_meta: dict | None = None, replay=None) -> None:
         import viser
         import viser.uplot as uplot
@@ -199,11 +351,15 @@ class BenchView:
         self.pipe = pipe
         self.replay = replay
         self.model = ViewModel()
-        self.listener = _ViewListener(self.model)
+        self.ref_marker = ReferenceMarker()
+        self._wake = threading.Event()
+        self.listener = _ViewListener(self.model, self.ref_marker, self._wake)
         if pipe is not None:
             pipe.add_listener(self.listener)
         self.scene_dt = 1.0 / scene_hz
+        self.text_dt = 1.0 / text_hz
         self.plot_dt = 1.0 / min(plot_hz, 5.0)
+        self._shown_active: frozenset | None = None
         self.record_dir = Path(record_dir)
         self.context = context
         self.sim_meta = sim_meta or {}
@@ -212,6 +368,7 @@ class BenchView:
         self.error: str | None = None
         self.paused = False
         self.ticks = 0
+        self._replay_ref_t0 = 0.0
         self._stop = threading.Event()
         self._lock = threading.Lock()
 
@@ -234,6 +391,9 @@ class BenchView:
         sc.add_box("/body/phone", color=(40, 40, 55), dimensions=(0.075, 0.15, 0.008))
         sc.add_box("/body/screen", color=(120, 170, 230), dimensions=(0.068, 0.135, 0.001),
                    position=(0.0, 0.0, 0.0045))
+        # the walked path (horizontal, metres, drawn at 1:PATH_SCALE so a few minutes fit the grid)
+        self.path = sc.add_line_segments("/path", self.model.path_segments_m(), colors=(255, 150, 0),
+                                         thickness=2.0, thickness_units="screen", scale=1.0 / self.PATH_SCALE)
 
         gui = server.gui
         with gui.add_folder("Status"):
@@ -242,22 +402,28 @@ class BenchView:
         with gui.add_folder("Constraint activity"):
             self.cb = {c: gui.add_checkbox(CONSTRAINT_LABELS[c], False, disabled=True) for c in CONSTRAINTS}
             self.md_constraints = gui.add_markdown(self.model.constraint_markdown())
-        with gui.add_folder("Bias convergence"):
-            colors = ("#d62728", "#2ca02c", "#1f77b4")
-            series = [uplot.Series(label="t [s]")]
-            series += [uplot.Series(label=f"b_{a} [deg/s]", stroke=c, width=2) for a, c in zip("xyz", colors)]
-            for a, c in zip("xyz", colors):
-                series += [uplot.Series(label=f"{a}-σ", stroke=c + "55", width=1),
-                           uplot.Series(label=f"{a}+σ", stroke=c + "55", width=1)]
-            bands = tuple(uplot.Band(series=(5 + 2 * i, 4 + 2 * i), fill=c + "22") for i, c in enumerate(colors))
-            empty = tuple(np.zeros(0) for _ in range(10))
-            self.plot = gui.add_uplot(data=empty, series=tuple(series), bands=bands, title="Gyro bias ± 1σ",
-                                      scales={"x": uplot.Scale(time=False, auto=True)}, aspect=1.6)
+            row_colors = ("#7f7f7f", "#17becf", "#9467bd", "#8c564b", "#e377c2", "#bcbd22", "#ff7f0e",
+                          "#2ca02c", "#d62728")
+            tl_series = [uplot.Series(label="t [s]")] + [
+                uplot.Series(label=CONSTRAINT_LABELS.get(r, "motion (static..high)"), stroke=c, width=3)
+                for r, c in zip(TIMELINE_ROWS, row_colors)]
+            labels = tuple(TIMELINE_LABELS[r] for r in TIMELINE_ROWS)
+            self.timeline = gui.add_uplot(
+                data=tuple(np.zeros(0) for _ in range(len(TIMELINE_ROWS) + 1)), series=tuple(tl_series),
+                title="Constraint timeline (last 3 min)",
+                scales={"x": uplot.Scale(time=False, auto=True), "y": uplot.Scale(auto=False, range=(-0.2, 9.0))},
+                axes=(uplot.Axis(), uplot.Axis(splits=tuple(k + 0.35 for k in range(len(TIMELINE_ROWS))),
+                                               values=labels, size=90)),
+                legend=uplot.Legend(show=False), aspect=1.6)
+        with gui.add_folder("Bias convergence") as self._bias_folder:
+            self.plot = self._add_bias_plot(with_reference=False)
         if replay is not None:
             self._add_replay_panel(gui, replay)
         with gui.add_folder("Controls"):
             self.btn_record = gui.add_button("Start recording", visible=replay is None)
             self.btn_record.on_click(lambda _e: self.toggle_recording())
+            self.btn_reference = gui.add_button("Start reference period")
+            self.btn_reference.on_click(lambda _e: self.toggle_reference())
             self.btn_reset = gui.add_button("Reset filter")
             self.btn_reset.on_click(lambda _e: self.reset_filter())
             self.vec_inject = gui.add_vector3("Inject bias (deg/s)", (0.0, 0.0, 0.0), step=0.1)
@@ -267,6 +433,10 @@ class BenchView:
             self.cb_pause.on_update(lambda _e: setattr(self, "paused", bool(self.cb_pause.value)))
             self.btn_save = gui.add_button("Save calibration for this device", visible=replay is None)
             self.btn_save.on_click(lambda _e: self.save_calibration())
+            self.cb_path = gui.add_checkbox(f"Show walked path (1:{self.PATH_SCALE:g})", True)
+            self.cb_path.on_update(lambda _e: setattr(self.path, "visible", bool(self.cb_path.value)))
+        if replay is not None:
+            self._reference_from_recording(replay)
         self._thread = threading.Thread(target=self._render_loop, name="gyrocal-view", daemon=True)
         self._thread.start()
 
@@ -292,6 +462,88 @@ class BenchView:
         speed = "max" if math.isinf(r.speed) else f"{r.speed:g}x"
         return (f"**replay** {r.name} · {state} at {speed}  \n"
                 f"**position** {r.position_s:.1f} / {r.duration_s:.1f} s")
+
+    def _add_bias_plot(self, with_reference: bool, order: float | None = None):
+        """The bias plot: estimate and ±1σ band per axis, plus the reference as dashed lines.
+
+        viser's uPlot does not take new series on a live chart, so the plot is rebuilt (in place)
+        when the first reference becomes known."""
+        import viser.uplot as uplot
+
+        colors = ("#d62728", "#2ca02c", "#1f77b4")
+        series = [uplot.Series(label="t [s]")]
+        series += [uplot.Series(label=f"b_{a} [deg/s]", stroke=c, width=2) for a, c in zip("xyz", colors)]
+        for a, c in zip("xyz", colors):
+            series += [uplot.Series(label=f"{a}-σ", stroke=c + "55", width=1),
+                       uplot.Series(label=f"{a}+σ", stroke=c + "55", width=1)]
+        if with_reference:
+            series += [uplot.Series(label=f"ref {a}", stroke=c, width=1.5, dash=(6.0, 4.0))
+                       for a, c in zip("xyz", colors)]
+        bands = tuple(uplot.Band(series=(5 + 2 * i, 4 + 2 * i), fill=c + "22") for i, c in enumerate(colors))
+        self._plot_has_reference = with_reference
+        return self.server.gui.add_uplot(
+            data=tuple(np.zeros(0) for _ in series), series=tuple(series), bands=bands,
+            title="Gyro bias ± 1σ" + (" (dashed: reference)" if with_reference else ""),
+            scales={"x": uplot.Scale(time=False, auto=True)}, aspect=1.6, order=order)
+
+    def _reference_from_recording(self, replay) -> None:
+        """Replay: the recording's marked reference period, else its detected final static period."""
+        from estimator.reference import final_reference_period, reference_bias
+
+        rec = replay.rec
+        marked = (rec.meta or {}).get("marked_reference_s")
+        if marked is not None:
+            period, source = (float(marked[0]), float(marked[1])), "marked"
+        else:
+            period, source = final_reference_period(rec.t_s, rec.gyro_rad_s, rec.accel_m_s2), "final static period"
+        if period is None:
+            return
+        try:
+            mean, std, n = reference_bias(rec.t_s, rec.gyro_rad_s, *period)
+        except ValueError:
+            return
+        self.model.set_reference(period[0], period[1], mean, std, n, source)
+
+    def toggle_reference(self) -> dict[str, Any] | None:
+        """Start marking a reference period, or end it: the gyro mean over it becomes the reference
+        (plotted, compared in the status, and written to the recording in progress). Returns the
+        reference when one was just ended, else None."""
+        with self._lock:
+            if not self.ref_marker.active:
+                if self.replay is not None:
+                    s = self.model.state
+                    self._replay_ref_t0 = s.t_s if s is not None else float(self.replay.rec.t_s[0])
+                self.ref_marker.start()
+                self.btn_reference.label = "End reference period"
+                return None
+            ref = self.ref_marker.stop()
+            self.btn_reference.label = "Start reference period"
+            if self.replay is not None:  # the player feeds no raw samples: take them from the recording
+                from estimator.reference import reference_bias
+
+                s, rec = self.model.state, self.replay.rec
+                t1 = s.t_s if s is not None else self._replay_ref_t0
+                try:
+                    mean, std, n = reference_bias(rec.t_s, rec.gyro_rad_s, self._replay_ref_t0, t1)
+                except ValueError:
+                    ref = None
+                else:
+                    ref = {"t0_s": self._replay_ref_t0, "t1_s": t1, "bias_rad_s": mean.tolist(),
+                           "std_rad_s": std.tolist(), "n": n}
+            if ref is None:
+                self.error = "reference period too short (no samples): hold the device still, then end it"
+                return None
+            from estimator.reference import GYRO_STD_MAX_RAD_S
+
+            moved = max(ref["std_rad_s"])
+            self.error = (f"the device moved during the reference period (gyro std {moved / DEG:.2f} deg/s > "
+                          f"{GYRO_STD_MAX_RAD_S / DEG:.1f}): it is not a bias reference; mark it again while "
+                          "holding the device still" if moved > GYRO_STD_MAX_RAD_S else None)
+            self.model.set_reference(ref["t0_s"], ref["t1_s"], ref["bias_rad_s"], ref["std_rad_s"], ref["n"])
+            annotate = getattr(self.pipe, "annotate", None)
+            if annotate is not None:
+                annotate("reference", ref)
+            return ref
 
     def seek(self, t_s: float) -> None:
         """Replay only: restart from ``t_s`` (s from the recording's start) with a fresh calibrator."""
@@ -369,11 +621,18 @@ class BenchView:
             b = np.asarray(s.gyro_bias_rad_s) / DEG - np.asarray(self._inject())
             bias = ",".join(f"{v:.5f}" for v in b)
         rec = str(self.recorder.path) if self.recorder is not None else ""
+        ref = self.model.reference
+        refs = ",".join(f"{v / DEG:.5f}" for v in ref["bias_rad_s"]) if ref is not None else ""
         return (f'<div id="bench-state" data-tick="{self.ticks}" data-t="{t}" data-active="{active}" '
-                f'data-motion="{motion}" data-bias="{bias}" data-recording="{rec}"></div>')
+                f'data-motion="{motion}" data-bias="{bias}" data-recording="{rec}" '
+                f'data-reference="{refs}"></div>')
 
-    def render(self, plot: bool = True) -> None:
-        """Push the newest state to the page (called by the render thread; callable in tests)."""
+    def render(self, plot: bool = True, text: bool = True) -> None:
+        """Push the newest state to the page (called by the render thread; callable in tests).
+
+        Always: attitude, constraint indicators (when they change) and the marker; ``text``: the
+        status, constraint table and replay panels; ``plot``: the bias plot, the timeline, the path.
+        One ``atomic`` batch, so the page applies it in one frame."""
         if self.paused:
             return
         self.ticks += 1
@@ -384,33 +643,57 @@ class BenchView:
         with self.server.atomic():
             if s is not None:
                 self.body.wxyz = q_viser_from_q_nb(s.q_nb)
-                active = set(self.model.active)
-                for c, box in self.cb.items():
-                    box.value = c in active
-            backlog = self._rec_listener.backlog if self._rec_listener is not None else 0
-            self.md_status.content = self.model.status_markdown(
-                self.pipe, str(rec.path) if rec is not None else None, self._inject(), self.error, backlog)
-            self.md_constraints.content = self.model.constraint_markdown()
+                active = frozenset(self.model.active)
+                if active != self._shown_active:
+                    self._shown_active = active
+                    for c, box in self.cb.items():
+                        box.value = c in active
             self.marker.content = self._marker_html()
-            if self.replay is not None:
-                self.md_replay.content = self._replay_markdown()
-        if plot:
-            self.plot.data = self.model.plot_arrays(self._inject())
+            if text:
+                backlog = self._rec_listener.backlog if self._rec_listener is not None else 0
+                self.md_status.content = self.model.status_markdown(
+                    self.pipe, str(rec.path) if rec is not None else None, self._inject(), self.error, backlog)
+                self.md_constraints.content = self.model.constraint_markdown()
+                if self.replay is not None:
+                    self.md_replay.content = self._replay_markdown()
+            if plot:
+                self._render_plots()
+
+    def _render_plots(self) -> None:
+        arrays = self.model.plot_arrays(self._inject())
+        ref = self.model.reference_arrays(arrays[0])
+        if ref is not None and not self._plot_has_reference:
+            order = self.plot.order
+            self.plot.remove()
+            with self._bias_folder:
+                self.plot = self._add_bias_plot(with_reference=True, order=order)
+        self.plot.data = arrays + (tuple(ref) if ref is not None else ())
+        self.timeline.data = self.model.timeline_arrays()
+        if self.cb_path.value:
+            self.path.points = self.model.path_segments_m()
 
     def _render_loop(self) -> None:
-        next_plot = time.monotonic()
-        nxt = time.monotonic()
+        """Render each new state as it comes (at most ``scene_hz``); text and plots at their rates.
+        With no new state (paused source, waiting) the text still refreshes at ``text_hz``."""
+        last = next_text = next_plot = 0.0
         while not self._stop.is_set():
+            self._wake.wait(self.text_dt)
+            self._wake.clear()
             now = time.monotonic()
-            do_plot = now >= next_plot
+            if now - last < self.scene_dt:  # rate limit: sleep out the rest of the frame
+                if self._stop.wait(self.scene_dt - (now - last)):
+                    break
+                now = time.monotonic()
+            do_text, do_plot = now >= next_text, now >= next_plot
+            if do_text:
+                next_text = now + self.text_dt
             if do_plot:
                 next_plot = now + self.plot_dt
             try:
-                self.render(plot=do_plot)
+                self.render(plot=do_plot, text=do_text)
             except Exception as err:  # noqa: BLE001 - a client vanishing must not kill the view
                 self.error = f"view: {err}"
-            nxt += self.scene_dt
-            self._stop.wait(max(0.0, nxt - time.monotonic()))
+            last = now
 
     def close(self) -> None:
         self._stop.set()

@@ -91,6 +91,11 @@ class ReconnectingSource:
         self.stats.reconnects += 1
         return True
 
+    @property
+    def raw(self):
+        """The current device's ``RawTap`` (None while unplugged)."""
+        return getattr(self.source, "raw", None) if self.source is not None else None
+
     def read(self, timeout_s: float) -> list[ImuSample]:
         if self.source is None:
             if not self._try_reopen(timeout_s):

@@ -115,6 +115,9 @@ def _tilt_rate(t_s: np.ndarray, accel_m_s2: np.ndarray, start: float, end: float
     return angle / max(end - start - edge_s, 1e-9)
 
 
+GYRO_STD_MAX_RAD_S = 0.04  # 2.3 deg/s over 1 s: a device held still in the hand passes
+
+
 def detect_static_periods(
     t_s: np.ndarray,
     gyro_rad_s: np.ndarray,
@@ -123,7 +126,7 @@ def detect_static_periods(
     min_duration_s: float = 2.0,
     window_s: float = 1.0,
     step_s: float = 0.25,
-    gyro_std_max_rad_s: float = 0.04,
+    gyro_std_max_rad_s: float = GYRO_STD_MAX_RAD_S,
     accel_std_max_m_s2: float = 0.3,
     accel_norm_tol_m_s2: float = 1.0,
     trim_s: float = 0.5,

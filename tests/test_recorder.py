@@ -141,3 +141,84 @@ def test_sigkill_record_then_recover(tmp_path):
     assert again.meta["truncated"] is None and len(again) == len(rec)
     res = replay_recording(again, progress=False)
     assert res.t_s.size >= 10 * 6
+
+
+# ------------------------------------------------------------------ raw frames and annotations
+def _record_device(uri, path, seconds, **kw):
+    from app.pipeline import Pipeline, ThreadedListener, open_device
+
+    src, _ = open_device(uri, duration_s=30, **kw)
+    rec = McapRecorder(path, source=src)
+    pipe = Pipeline(src, listeners=[ThreadedListener(rec, "recorder")])
+    pipe.start()
+    deadline = time.monotonic() + 30
+    while pipe.stats.samples < seconds * 200 and time.monotonic() < deadline:
+        time.sleep(0.05)
+    pipe.stop()
+    return rec
+
+
+def test_raw_bridge_bytes_redecode_to_the_recorded_samples(tmp_path):
+    """/device/raw keeps the board's own bytes: the bridge codec decodes them back to exactly the
+    samples in /imu (same scale, axes and order)."""
+    from app.recorder import read_raw_frames
+    from drivers.serial.bridge import scale_batch
+    from firmware_bridge.codec import FrameDecoder, MsgType
+
+    path = tmp_path / "bridge.mcap"
+    rec = _record_device("emu:bridge", path, 3, realtime=False)
+    assert rec.raw_frames_written > 0
+    frames = read_raw_frames(path)
+    assert frames and {k for k, _, _ in frames} == {"serial-bytes"}
+    assert all(b[0] <= a[0] for a, b in zip(frames[1:], frames[:-1]))  # host receive times in order
+    dec, hello, samples = FrameDecoder(), None, []
+    for _, _, data in frames:
+        for fr in dec.feed(data, 0):
+            if fr.msg_type == MsgType.HELLO:
+                hello = fr.message
+            elif fr.msg_type == MsgType.IMU_BATCH and hello is not None:
+                samples += scale_batch(fr.message, hello, fr.time_us)
+    assert dec.counters.crc_errors == 0
+    recorded = read_recording_mcap(path)
+    assert len(samples) == len(recorded) > 400
+    np.testing.assert_array_equal(np.array([s.gyro_rad_s for s in samples]), recorded.gyro_rad_s)
+    np.testing.assert_array_equal(np.array([s.accel_m_s2 for s in samples]), recorded.accel_m_s2)
+    assert recorded.meta["raw_frames"] == {"serial-bytes": len(frames)}
+
+
+@pytest.mark.parametrize("uri,kind", [("emu:ds4", "hid-report"), ("emu:mpu6050", "i2c-read")])
+def test_raw_frames_of_hid_and_i2c_devices(tmp_path, uri, kind):
+    from app.recorder import read_raw_frames
+    from drivers.clock import VirtualClock
+
+    path = tmp_path / "dev.mcap"
+    _record_device(uri, path, 2, clock=VirtualClock())
+    frames = read_raw_frames(path)
+    assert frames and {k for k, _, _ in frames} == {kind}
+    n = len(read_recording_mcap(path))
+    if kind == "hid-report":  # one report per IMU sample on a DS4 over USB
+        assert all(f[2][0] == 0x01 and len(f[2]) == 64 for f in frames)
+        assert len(frames) == n
+    else:  # register reads: (address, register, bytes); the FIFO bursts carry every sample
+        assert all(f[2][0] == 0x68 for f in frames)
+        fifo = [f for f in frames if f[2][1] == 0x74]  # MPU-6050 FIFO_R_W
+        assert sum(len(f[2]) - 2 for f in fifo) >= 12 * n
+
+
+def test_annotation_marks_the_reference_for_validate(tmp_path, capsys):
+    """A reference period marked in the view is written to /annotations; validate takes it."""
+    from app.cli import main
+    w = simulate_walk("hold", 60.0, 3, rate_hz=100.0)
+    t, g, a, m = w.to_feed_arrays()[:4]
+    path = tmp_path / "marked.mcap"
+    r = McapRecorder(path, metadata={"context": "hold"})
+    samples = [ImuSample(t_s=float(t[k]), gyro_rad_s=tuple(g[k]), accel_m_s2=tuple(a[k])) for k in range(len(t))]
+    r.on_samples(samples)
+    static = (w.meta()["static_start_s"] + 1.0, float(t[-1]) - 1.0)
+    r.on_annotation("reference", {"t0_s": float(static[0]), "t1_s": float(static[1]), "n": 1})
+    r.stop()
+    rec = read_recording_mcap(path)
+    assert rec.meta["marked_reference_s"] == (float(static[0]), float(static[1]))
+    assert rec.meta["annotations"][0]["kind"] == "reference"
+    assert main(["validate", str(path)]) == 0
+    assert "marked in the view" in capsys.readouterr().out

@@ -77,6 +77,11 @@ def test_replay_view_paced_pause_seek_stop(walk, tmp_path):
         assert player.stats.samples < len(rec)
         view.render(plot=True)
         assert "replay" in view.md_replay.content and "playing" in view.md_replay.content
+        # the recording's final static period is the reference from the start, drawn on the plot
+        ref = view.model.reference
+        assert ref is not None and ref["source"] == "final static period"
+        assert abs(ref["t0_s"] - rec.t_s[0] - walk.meta()["static_start_s"]) < 2.0
+        assert len(view.plot.data) == 13
         assert view.pipe is player and f"replay:{path.name}" in view.md_status.content
         # pause: the position holds
         view.cb_replay_pause.value = True
@@ -99,6 +104,11 @@ def test_replay_view_paced_pause_seek_stop(walk, tmp_path):
         assert t_plot.size > 0 and np.all(np.diff(t_plot) > 0)  # one history, no mix of before/after
         marker_t = float(view.marker.content.split('data-t="')[1].split('"')[0])
         assert marker_t - rec.t_s[0] >= 30.0 - 0.2
+        # a reference marked during the replay comes from the recording's own samples
+        view.toggle_reference()
+        time.sleep(0.6)
+        marked = view.toggle_reference()
+        assert marked is not None and marked["n"] > 50 and view.model.reference["source"] == "marked"
         # seek backwards, then stop
         player.seek(5.0)
         assert _wait(lambda: player.restarts == 2)

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from app.pipeline import Pipeline, open_device
-from app.view import BenchView, ViewModel, q_viser_from_q_nb
+from app.view import TIMELINE_ROWS, BenchView, ReferenceMarker, ViewModel, q_viser_from_q_nb
 from drivers.clock import VirtualClock
 from estimator.rotation import quat_from_rotvec, quat_to_dcm
 from estimator.types import CONSTRAINTS, CalibrationState, UpdateRecord
@@ -31,11 +31,60 @@ def test_ned_to_viser_mapping():
 
 
 def fake_state(t, bias=(0.01, -0.02, 0.005), sigma=(0.003, 0.003, 0.004), active=("accel_tight",),
-               accepted=True):
+               accepted=True, motion="walking", pos=(0.0, 0.0, 0.0)):
     rec = UpdateRecord(t, active[0], (0.1,), (0.2,), 0.05, 1, (0.01,), accepted, "ok" if accepted else "gate: NIS 40 > 16")
     return CalibrationState(t, bias, sigma, (0.0, 0.0, 0.0), (0.01,) * 3, (0.0,) * 3, (1.0, 0.0, 0.0, 0.0),
-                            (0.0,) * 3, (0.0,) * 3, "walking", active, (False, False, False),
+                            pos, (0.0,) * 3, motion, active, (False, False, False),
                             (np.nan,) * 3, False, None, 1.1, (rec,))
+
+
+def test_timeline_strip_bins_constraints_and_motion():
+    m = ViewModel(timeline_s=10.0, timeline_bin_s=0.5)
+    for k in range(400):  # 40 s at 10 Hz: zero rate while static for 20 s, then walking with mag
+        static = k < 200
+        m.push(fake_state(k * 0.1, active=("zero_rate",) if static else ("pseudo_velocity", "mag"),
+                          motion="static" if static else "walking"))
+    arr = m.timeline_arrays()
+    assert len(arr) == 1 + len(TIMELINE_ROWS)
+    t = arr[0]
+    assert t.size == 20 and np.all(np.diff(t) == 0.5) and t[-1] == 39.5  # bounded to the last 10 s
+    row = {r: arr[1 + i] for i, r in enumerate(TIMELINE_ROWS)}
+    k_mag, k_zr = TIMELINE_ROWS.index("mag"), TIMELINE_ROWS.index("zero_rate")
+    assert np.allclose(row["mag"], k_mag + 0.7) and np.allclose(row["zero_rate"], k_zr)
+    assert np.allclose(row["motion"], 0.7 * 2 / 3)  # walking = level 2 of 0..3
+    m.push(fake_state(40.0, active=("zero_rate",), motion="high_dynamics"))
+    m.push(fake_state(40.1, active=("stride",), motion="static"))  # same bin: OR of constraints, max level
+    arr = m.timeline_arrays()
+    row = {r: arr[1 + i] for i, r in enumerate(TIMELINE_ROWS)}
+    assert row["zero_rate"][-1] == k_zr + 0.7 and row["stride"][-1] == TIMELINE_ROWS.index("stride") + 0.7
+    assert row["mag"][-1] == k_mag and row["motion"][-1] == pytest.approx(0.7)
+
+
+def test_walked_path_relative_to_newest_position():
+    m = ViewModel(path_s=5.0, path_every_s=0.5)
+    assert m.path_segments_m().shape == (1, 2, 3)
+    for k in range(100):  # 10 s walking north-east at 1 m/s each way
+        m.push(fake_state(k * 0.1, pos=(k * 0.1, k * 0.1, 0.0)))
+    seg = m.path_segments_m()
+    assert seg.shape == (9, 2, 3)  # 10 points kept (5 s / 0.5 s)
+    assert np.allclose(seg[-1, 1], 0.0)  # the path ends at the phone
+    assert np.allclose(seg[0, 0], [-4.5, 4.5, 0.0])  # 4.5 m south and 4.5 m west of it (x N, y W)
+
+
+def test_reference_marker_mean_and_spread():
+    from drivers.sample import ImuSample
+
+    mk = ReferenceMarker()
+    mk.add([ImuSample(0.0, (9.0, 9.0, 9.0), (0.0, 0.0, 9.8))])  # not marking: ignored
+    mk.start()
+    rng = np.random.default_rng(1)
+    g = rng.normal([0.01, -0.02, 0.03], 0.002, size=(500, 3))
+    mk.add([ImuSample(1.0 + 0.01 * k, tuple(g[k]), (0.0, 0.0, 9.8)) for k in range(500)])
+    ref = mk.stop()
+    assert ref["n"] == 500 and ref["t0_s"] == 1.0 and ref["t1_s"] == pytest.approx(5.99)
+    assert np.allclose(ref["bias_rad_s"], g.mean(axis=0)) and np.allclose(ref["std_rad_s"], g.std(axis=0))
+    mk.start()
+    assert mk.stop() is None  # nothing marked
 
 
 def test_view_model_bounded_history_and_constraint_table():
@@ -119,6 +168,8 @@ def test_view_server_on_live_pipeline(tmp_path, monkeypatch):
         assert any(cb.value for cb in view.cb.values())
         view.render(plot=True)
         assert 0 < view.plot.data[0].size <= view.model.max_points
+        assert len(view.plot.data) == 10 and len(view.timeline.data) == 1 + len(TIMELINE_ROWS)
+        assert view.timeline.data[0].size > 0 and view.path.points.shape[1:] == (2, 3)
         # record button: a file that grows, named by date/device/context, then stops
         path = view.toggle_recording()
         assert path is not None and path.endswith("_emu-icm20948_mixed.mcap")
@@ -130,6 +181,17 @@ def test_view_server_on_live_pipeline(tmp_path, monkeypatch):
         from app.recorder import read_recording_mcap
 
         assert len(read_recording_mcap(path)) > 100
+        # mark a reference period while recording: plotted, in the status, in the file
+        path = view.toggle_recording()
+        assert view.toggle_reference() is None and view.btn_reference.label == "End reference period"
+        time.sleep(1.0)
+        ref = view.toggle_reference()
+        assert ref is not None and ref["n"] > 50 and ref["t1_s"] > ref["t0_s"]
+        view.render(plot=True)
+        assert len(view.plot.data) == 13 and np.allclose(view.plot.data[10], np.degrees(ref["bias_rad_s"][0]))
+        assert "**reference** (marked" in view.md_status.content and 'data-reference="' in view.marker.content
+        view.toggle_recording()
+        assert read_recording_mcap(path).meta["marked_reference_s"] == (ref["t0_s"], ref["t1_s"])
         # controls act on the pipeline
         view.inject_bias((1.0, 2.0, 3.0))
         assert pipe.inject_gyro_bias_dps == (1.0, 2.0, 3.0)

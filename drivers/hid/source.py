@@ -14,6 +14,7 @@ import math
 from typing import Any
 
 from ..clock import Clock, SystemClock
+from ..raw import RawTap
 from ..errors import DeviceError
 from ..registry import DeviceUri, parse_uri
 from ..sample import ImuSample
@@ -64,6 +65,7 @@ class HidPadSource:
         where = f" path {path.decode(errors='replace')}" if path else ""
         self.name = f"{uri} ({format_vid_pid(pad.vendor_id, pad.product_id)}{where})"
         self.stats = LinkStats()
+        self.raw = RawTap("hid-report")
         self.info = DeviceInfo(uri=uri, driver=f"drivers.hid.{'switch' if pad.model == 'switch-pro' else 'playstation'}",
                                chip=pad.label)
         self.transport: HidapiTransport | None = None
@@ -155,6 +157,7 @@ class HidPadSource:
                                   "(device not answering)")
             rep = self.transport.read(MAX_REPORT_LEN, left)
             if rep:
+                self.raw.add(rep)
                 self._pending.extend(self._decode(rep, self.clock.now_s()))
 
     # -- stream -------------------------------------------------------------------------------------
@@ -166,11 +169,13 @@ class HidPadSource:
         if not out:
             rep = t.read(MAX_REPORT_LEN, max(timeout_s, 0.0))
             if rep:
+                self.raw.add(rep)
                 out.extend(self._decode(rep, self.clock.now_s()))
         for _ in range(MAX_REPORTS_PER_READ):  # drain what is queued, without waiting
             rep = t.read(MAX_REPORT_LEN, 0)
             if not rep:
                 break
+            self.raw.add(rep)
             out.extend(self._decode(rep, self.clock.now_s()))
         return out
 

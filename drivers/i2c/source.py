@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 
 from ..clock import Clock, SystemClock
+from ..raw import RawTap
 from ..errors import BackendUnavailableError, DeviceError
 from ..registry import DeviceUri
 from ..sample import ImuSample
@@ -116,6 +117,7 @@ class I2CSource:
         self.uri_text = uri_text or f"i2c:{spec.bus_id}:{chip}@0x{spec.addr:02x}"
         self.info = DeviceInfo(uri=self.uri_text, driver="drivers.i2c", chip=chip)
         self.stats = LinkStats()
+        self.raw = RawTap("i2c-read")
         self.imu: Any = None
         self.mag: Any = None
         self.mag_overflows = 0
@@ -192,6 +194,9 @@ class I2CSource:
         if mag_odr:
             interval = min(interval, 0.5 / mag_odr)
         self.poll_interval_s = max(interval, min(period, 0.02))
+        tr.tap = self.raw  # from here on every register read is a raw frame (the stream, not the setup)
+        if self._mtr is not None:
+            self._mtr.tap = self.raw
 
     def read(self, timeout_s: float) -> list[ImuSample]:
         if self._tr is None:

@@ -46,6 +46,7 @@ class I2CTransport:
         self.clock = clock if clock is not None else SystemClock()
         self.rdwr_transfers = 0
         self.block_transfers = 0
+        self.tap = None  # a drivers.raw.RawTap: every read is appended (address, register, bytes)
 
     @property
     def label(self) -> str:
@@ -63,9 +64,12 @@ class I2CTransport:
 
     def read_u8(self, reg: int) -> int:
         try:
-            return int(self.bus.read_byte_data(self.addr, reg)) & 0xFF
+            v = int(self.bus.read_byte_data(self.addr, reg)) & 0xFF
         except OSError as err:
             raise self._fail("reading", reg, err) from err
+        if self.tap is not None:
+            self.tap.add_i2c_read(self.addr, reg, bytes((v,)))
+        return v
 
     def write_u8(self, reg: int, value: int) -> None:
         try:
@@ -80,15 +84,19 @@ class I2CTransport:
         try:
             if length <= SMBUS_BLOCK_MAX:
                 self.block_transfers += 1
-                return bytes(self.bus.read_i2c_block_data(self.addr, reg, length))
-            from smbus2 import i2c_msg  # pure-Python module; only the ctypes structure is needed
+                data = bytes(self.bus.read_i2c_block_data(self.addr, reg, length))
+            else:
+                from smbus2 import i2c_msg  # pure-Python module; only the ctypes structure is needed
 
-            write, read = i2c_msg.write(self.addr, [reg]), i2c_msg.read(self.addr, length)
-            self.bus.i2c_rdwr(write, read)
-            self.rdwr_transfers += 1
-            return bytes(read)
+                write, read = i2c_msg.write(self.addr, [reg]), i2c_msg.read(self.addr, length)
+                self.bus.i2c_rdwr(write, read)
+                self.rdwr_transfers += 1
+                data = bytes(read)
         except OSError as err:
             raise self._fail("burst-reading", reg, err) from err
+        if self.tap is not None:
+            self.tap.add_i2c_read(self.addr, reg, data)
+        return data
 
     def write_regs(self, reg: int, data: bytes | list[int]) -> None:
         data = bytes(data)

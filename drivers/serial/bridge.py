@@ -15,6 +15,7 @@ import serial
 
 from drivers.clock import Clock, SystemClock
 from drivers.errors import DeviceError
+from drivers.raw import RawTap
 from drivers.sample import ImuSample
 from drivers.source import DeviceInfo, LinkStats
 from firmware_bridge import codec
@@ -93,6 +94,7 @@ class BridgeSource:
         self.uri = f"serial:{port}?protocol=bridge"
         self.info = DeviceInfo(uri=self.uri, driver="bridge", chip="unknown")
         self.stats = LinkStats()
+        self.raw = RawTap("serial-bytes")
 
     # ------------------------------------------------------------------------------ Source API
 
@@ -211,7 +213,9 @@ class BridgeSource:
         except (serial.SerialException, OSError) as err:
             raise DeviceError(f"serial:{self.port}: device disconnected: {err}") from err
         if data:
-            self._handle(self._decoder.feed(data, time.monotonic_ns()))
+            now_ns = time.monotonic_ns()
+            self.raw.add(data, now_ns)
+            self._handle(self._decoder.feed(data, now_ns))
 
     def _handle(self, frames: list[Frame]) -> None:
         for frame in frames:

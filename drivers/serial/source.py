@@ -18,6 +18,7 @@ from __future__ import annotations
 from typing import Any, Callable
 
 from ..clock import Clock, SystemClock
+from ..raw import RawTap
 from ..errors import BackendUnavailableError, DeviceError
 from ..registry import DeviceUri, parse_uri
 from ..sample import ImuSample
@@ -51,6 +52,7 @@ class SerialStreamSource:
         self.clock = clock or SystemClock()
         self._factory = serial_factory
         self.stats = LinkStats()
+        self.raw = RawTap("serial-bytes")
         self.info = DeviceInfo(uri=uri, driver=self.driver, chip=self.chip)
         self.ser: Any = None
         self.decoder: Any = None
@@ -97,6 +99,7 @@ class SerialStreamSource:
                 waiting = ser.in_waiting
                 if waiting:
                     data += ser.read(min(waiting, READ_CHUNK))
+                self.raw.add(data)
             return data
         except (serial.SerialException, OSError, TypeError) as err:
             # TypeError: pyserial on a closed fd; SerialException: the pty master closed (unplug)
