@@ -232,7 +232,8 @@ class Calibrator:
         self.kf.consider[SL.mag_field] = True
         self.motion = MotionDetector(rate, self.g)
         self._setup_propagation()
-        self.mag_collector = HardIronCollector(min_arc_spread=cfg.mag_min_arc_spread)
+        self.mag_collector = HardIronCollector(min_arc_spread=cfg.mag_min_arc_spread,
+                                               latitude_deg=cfg.latitude_deg)
         self._t_epoch_end = float(t[0]) + cfg.epoch_s
         self._last_t = float(t[0]) - self._nominal_dt
         self._window_t0 = float(t[0])
@@ -653,6 +654,12 @@ class Calibrator:
         self.kf.reset_block(SL.mag_hard_iron, cov_h)
         P = self.kf.P
         self.kf.reset_block(SL.mag_field, np.diag([2.0**2, 3.0**2]))
+        if fit.field_down_sigma_uT is not None:
+            # B_down came from a prior, not the data: it and h along down share that error
+            iD = SL.mag_field.start + 1
+            P[iD, iD] = 3.0**2 + fit.field_down_sigma_uT**2
+            P[SL.mag_hard_iron, iD] = fit.cov_h_down_uT2
+            P[iD, SL.mag_hard_iron] = fit.cov_h_down_uT2
         iz = SL.att.start + 2
         P[iz, :] = 0.0
         P[:, iz] = 0.0

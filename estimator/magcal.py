@@ -9,14 +9,25 @@ filter knows well from gravity:
 - dip:    ``(m - h).d_b = B_down``             ->  ``d_b.h + B_down = m.d_b``
 
 Unknowns ``(h, c, B_down)`` enter linearly. With rotation about the vertical only (a phone held flat
-while turning), the component of ``h`` along the vertical stays poorly determined; that does not harm
-the heading and the filter keeps it uncertain. The fit is accepted only when the horizontal part of
-``h`` is determined to ~1 uT and the residuals look like an undisturbed field. Afterwards ``h`` is a
-filter state refined by every magnetometer update.
+while turning), only ``d.h + B_down`` is determined, not the two apart: the vertical component of ``h``
+is then learnt only from the few degrees of tilt of the walk, where the errors of ``d`` (the filter's
+attitude) and the field's departures from a sphere (soft iron, noise) dominate, and an unconstrained
+fit lands tens of uT off (the Tyrex Texting walk: ``h_z`` 378 instead of 412 uT, ``|B|`` 23 instead of
+42 uT, while claiming 3.6 uT). So when the down direction sweeps less than ``min_tilt_spread`` (rad,
+RMS about its mean), ``B_down`` is not fitted but taken from a dipole model of the Earth's field at the
+configured latitude (``2 B0 sin(lat)``, B0 = 30 uT) with a wide sigma, and the fit reports that sigma
+and the correlation it implies (``h`` along down and ``B_down`` move together), so the filter keeps the
+vertical uncertain and refines it if the walk tilts later. The sensitivity of the whole ``h`` to the
+assumed ``B_down`` enters its covariance, so a fit whose horizontal part leans on the prior (a short arc)
+fails the horizontal-sigma check and waits for more data. Every fit must also give a plausible Earth
+field strength (``field_range_uT``). The fit is accepted only when the horizontal part of ``h`` is
+determined to ~1 uT and the residuals look like an undisturbed field. Afterwards ``h`` is a filter state
+refined by every magnetometer update.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -32,6 +43,8 @@ class HardIronFit:
     field_down_uT: float          # B_down
     residual_rms_uT: float
     n: int
+    field_down_sigma_uT: float | None = None   # None: determined by the data (the filter's default)
+    cov_h_down_uT2: np.ndarray | None = None    # (3,) cross-covariance of h and B_down
 
 
 class HardIronCollector:
@@ -39,7 +52,9 @@ class HardIronCollector:
 
     def __init__(self, *, max_pairs: int = 900, min_pairs: int = 60, min_span_s: float = 8.0,
                  prior_sigma_uT: float = 300.0, max_horizontal_sigma_uT: float = 1.2,
-                 max_residual_uT: float = 4.0, min_arc_spread: float = 0.25) -> None:
+                 max_residual_uT: float = 4.0, min_arc_spread: float = 0.25, latitude_deg: float = 45.0,
+                 min_tilt_spread: float = 0.15, field_down_prior_sigma_uT: float = 15.0,
+                 field_range_uT: tuple[float, float] = (22.0, 67.0)) -> None:
         self.m = np.zeros((max_pairs, 3))
         self.d = np.zeros((max_pairs, 3))
         self.t = np.zeros(max_pairs)
@@ -51,6 +66,10 @@ class HardIronCollector:
         self.max_h_sigma = max_horizontal_sigma_uT
         self.max_residual = max_residual_uT
         self.min_arc_spread = min_arc_spread
+        self.field_down_prior = 2.0 * 30.0 * math.sin(math.radians(latitude_deg))  # dipole, uT
+        self.field_down_prior_sigma = field_down_prior_sigma_uT
+        self.min_tilt_spread = min_tilt_spread
+        self.field_range = field_range_uT
 
     def clear(self) -> None:
         self.k = 0
@@ -82,11 +101,23 @@ class HardIronCollector:
         reg[:, :3] = np.eye(3) / self.prior_sigma
         A = np.vstack([A, reg])
         y = np.concatenate([y, m.mean(axis=0) / self.prior_sigma])
-        N = A.T @ A
+        d_mean = d.mean(axis=0)
+        d_mean /= np.linalg.norm(d_mean) + 1e-12
+        # tilt diversity: RMS angle of the down direction about its mean
+        tilt_spread = float(np.sqrt(np.mean(np.sum((d - d_mean) ** 2, axis=1))))
+        fixed_down = tilt_spread < self.min_tilt_spread
         try:
+            if fixed_down:  # B_down from the dipole model: move its column to the right-hand side
+                a4 = A[:, 4]
+                y = y - a4 * self.field_down_prior
+                A = A[:, :4]
+            N = A.T @ A
             x = np.linalg.solve(N, A.T @ y)
         except np.linalg.LinAlgError:
             return None
+        if fixed_down:
+            dh_dBd = -np.linalg.solve(N, A.T @ a4)[:3]  # how h moves with the assumed B_down
+            x = np.append(x, self.field_down_prior)
         h = x[:3]
         res = m - h
         B = np.linalg.norm(res, axis=1)
@@ -96,11 +127,16 @@ class HardIronCollector:
         rms = float(np.sqrt(np.mean(resid**2)))
         sigma2 = max(rms, 1.0) ** 2
         cov = sigma2 * np.linalg.inv(N)[:3, :3]
-        d_mean = d.mean(axis=0)
-        d_mean /= np.linalg.norm(d_mean) + 1e-12
+        down_sigma, cov_hd = None, None
+        if fixed_down:
+            # consider the prior's error: h moves with B_down (along down, d.h + B_down is what was fitted)
+            s2 = self.field_down_prior_sigma**2
+            cov = cov + s2 * np.outer(dh_dBd, dh_dBd)
+            down_sigma, cov_hd = self.field_down_prior_sigma, s2 * dh_dBd
         Pp = np.eye(3) - np.outer(d_mean, d_mean)
         h_sigma = float(np.sqrt(np.max(np.linalg.eigvalsh(Pp @ cov @ Pp))))
-        if rms > self.max_residual or h_sigma > self.max_h_sigma or not (5.0 < B_mean < 200.0):
+        lo, hi = self.field_range
+        if rms > self.max_residual or h_sigma > self.max_h_sigma or not (lo <= B_mean <= hi):
             return None
         # heading diversity: the field directions must cover a wide arc (>~200 deg of turning),
         # otherwise the centre of a short arc is guesswork even when the residuals are small
@@ -109,4 +145,4 @@ class HardIronCollector:
         cos2_dip = max(0.05, 1.0 - (x[4] / B_mean) ** 2)
         if lam[1] < self.min_arc_spread * cos2_dip:
             return None
-        return HardIronFit(h, cov, B_mean, float(x[4]), rms, n)
+        return HardIronFit(h, cov, B_mean, float(x[4]), rms, n, down_sigma, cov_hd)

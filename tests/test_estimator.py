@@ -309,3 +309,57 @@ def test_triad_alignment_recovers_the_attitude():
     assert np.allclose(align_triad(f_b, m_b), C_nb, atol=1e-9)
     r, p, _ = euler_zyx_from_dcm(level_only(f_b))
     assert abs(r - 0.3) < 1e-9 and abs(p + 0.4) < 1e-9
+
+
+def _flat_turning_pairs(tilt_deg, rng, h, B=47.0, dip_deg=60.0, n=300):
+    """(raw field, filter's down) pairs of a phone carried screen up while the walker turns 1.5 times:
+    the device rocks by ``tilt_deg`` with the steps, the filter's down is the mean level (no rocking)."""
+    from estimator.rotation import quat_from_rotvec, quat_to_dcm
+
+    m_n = B * np.array([math.cos(dip_deg * DEG), 0.0, math.sin(dip_deg * DEG)])
+    m, d = [], []
+    for k in range(n):
+        yaw = 3.0 * math.pi * k / n
+        rock = tilt_deg * DEG * math.sin(2 * math.pi * k / 7.3)
+        # screen up in NED: body z points up, so C_nb = Rz(yaw) Rx(pi) (plus the rocking)
+        C_nb = quat_to_dcm(quat_from_rotvec(0.0, 0.0, yaw)) @ quat_to_dcm(quat_from_rotvec(math.pi + rock, 0, 0))
+        m.append(C_nb.T @ m_n + h + rng.normal(0.0, 0.5, 3))
+        C_lvl = quat_to_dcm(quat_from_rotvec(0.0, 0.0, yaw)) @ quat_to_dcm(quat_from_rotvec(math.pi, 0, 0))
+        d.append(C_lvl[2, :])
+    return np.array(m), np.array(d)
+
+
+def test_hard_iron_fit_of_a_phone_held_flat_keeps_a_plausible_field_and_an_honest_vertical():
+    """Texting: turning about the vertical leaves h along down and B_down inseparable; the old fit
+    resolved them with its weak prior on h (field ~0 along down: |B| 23 uT on the Tyrex walk)."""
+    from estimator.magcal import HardIronCollector
+
+    rng = np.random.default_rng(3)
+    h = np.array([60.0, -75.0, 412.0])
+    m, d = _flat_turning_pairs(3.0, rng, h)
+    col = HardIronCollector(min_arc_spread=0.12)  # default latitude 45 deg: dipole B_down 42 uT
+    for k in range(len(m)):
+        col.add(0.3 * k, m[k], d[k])
+    fit = col.fit()
+    assert fit is not None
+    assert 22.0 <= fit.field_uT <= 67.0 and abs(fit.field_uT - 47.0) < 10.0
+    assert np.all(np.abs(fit.hard_iron_uT[:2] - h[:2]) < 2.0)
+    err_z = fit.hard_iron_uT[2] - h[2]
+    sig_z = math.sqrt(fit.cov_uT2[2, 2])
+    assert abs(err_z) < 10.0 and sig_z > 5.0 and abs(err_z) < 3.0 * sig_z  # uncertain, and says so
+
+
+def test_hard_iron_fit_with_attitude_diversity_fits_the_dip_from_the_data():
+    from estimator.magcal import HardIronCollector
+    from estimator.rotation import quat_from_rotvec, quat_to_dcm
+
+    rng = np.random.default_rng(4)
+    h = np.array([-20.0, 35.0, 150.0])
+    m_n = 30.0 * np.array([math.cos(-40 * DEG), 0.0, math.sin(-40 * DEG)])  # southern-hemisphere dip
+    col = HardIronCollector(min_arc_spread=0.12, latitude_deg=45.0)  # the data overrule the prior
+    for k in range(300):
+        C_nb = quat_to_dcm(quat_from_rotvec(*rng.normal(0.0, 1.2, 3)))
+        col.add(0.3 * k, C_nb.T @ m_n + h + rng.normal(0.0, 0.5, 3), C_nb[2, :])
+    fit = col.fit()
+    assert fit is not None and fit.field_down_sigma_uT is None
+    assert np.allclose(fit.hard_iron_uT, h, atol=1.0) and abs(fit.field_down_uT - m_n[2]) < 1.0
