@@ -675,25 +675,29 @@ class BenchView:
     def _render_loop(self) -> None:
         """Render each new state as it comes (at most ``scene_hz``); text and plots at their rates.
         With no new state (paused source, waiting) the text still refreshes at ``text_hz``."""
-        last = next_text = next_plot = 0.0
+        last_state = next_text = next_plot = 0.0
         while not self._stop.is_set():
-            self._wake.wait(self.text_dt)
+            new_state = self._wake.wait(self.text_dt)
             self._wake.clear()
             now = time.monotonic()
-            if now - last < self.scene_dt:  # rate limit: sleep out the rest of the frame
-                if self._stop.wait(self.scene_dt - (now - last)):
+            if new_state and now - last_state < self.scene_dt:  # at most scene_hz state pushes
+                if self._stop.wait(self.scene_dt - (now - last_state)):
                     break
                 now = time.monotonic()
             do_text, do_plot = now >= next_text, now >= next_plot
+            if not (new_state or do_text or do_plot):
+                continue
             if do_text:
                 next_text = now + self.text_dt
             if do_plot:
                 next_plot = now + self.plot_dt
             try:
                 self.render(plot=do_plot, text=do_text)
+                self.server.flush()  # send now, not at the end of viser's 1/60 s batching window
             except Exception as err:  # noqa: BLE001 - a client vanishing must not kill the view
                 self.error = f"view: {err}"
-            last = now
+            if new_state:
+                last_state = now
 
     def close(self) -> None:
         self._stop.set()

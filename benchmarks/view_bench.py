@@ -2,12 +2,16 @@
 
     python -m benchmarks.view_bench [--long] [--seconds S] [--screenshot docs/screenshot.png]
 
-1. Latency at 200 Hz input (the virtual dev board ``emu:bridge`` in real time) with one headless
-   Chromium page: from the host receive time of a sample (``ImuSample.t_host_ns``) to the moment
-   the page's DOM holds a state that includes it (a ``MutationObserver`` in the page timestamps every
-   new ``#bench-state`` ``data-t``; the newest sample with ``t_s <= data-t`` is the one counted).
-   Same machine, so the page's ``performance.timeOrigin + now()`` and Python's ``time.time_ns()``
-   share the system clock.
+1. Latency at 200 Hz input (the virtual dev board ``emu:bridge`` in real time), from the host
+   receive time of a sample (``ImuSample.t_host_ns``) to
+   - *wire*: a websocket client (Python, the viser protocol) receiving the update that carries a
+     state including it: what the server adds (calibrator, render thread, serialisation);
+   - *page*: one headless Chromium page's DOM holding that state (a ``MutationObserver`` in the
+     page timestamps every new ``#bench-state`` ``data-t``). The page applies scene batches in its
+     render loop, so under software WebGL (no GPU here) this is bound by the page's frame rate,
+     which is printed too (``requestAnimationFrame`` callbacks per second).
+   The newest sample with ``t_s <= data-t`` is the one counted. Same machine, so the page's
+   ``performance.timeOrigin + now()`` and Python's ``time.time_ns()`` share the system clock.
 2. Server-side CPU of the view at 20 Hz updates: ``time.process_time`` of this process over a run
    with the view (and the page connected) minus the same run without the view; the render
    thread's own CPU from ``/proc/self/task/<tid>/stat`` as well.
@@ -43,31 +47,68 @@ _OBSERVE_JS = """() => {
   rec(); return true; }"""
 
 
-class _Stamps:
-    """Pipeline listener keeping (t_s, t_host_ns) of every sample (preallocated, no per-sample objects)."""
+_RAF_JS = """() => { window.__frames = 0; const f = () => { window.__frames++; requestAnimationFrame(f); };
+  requestAnimationFrame(f); return true; }"""
 
-    def __init__(self, capacity: int = 2_000_000) -> None:
-        self.t = np.empty(capacity)
-        self.host = np.empty(capacity, np.int64)
-        self.n = 0
 
-    def on_samples(self, samples) -> None:
-        k = self.n
-        m = min(len(samples), len(self.t) - k)
-        for j in range(m):
-            s = samples[j]
-            self.t[k + j] = s.t_s
-            self.host[k + j] = s.t_host_ns
-        self.n = k + m
+def _wire_probe(port: int, seconds: float) -> list[tuple[float, int]]:
+    """(data-t, receive time ns on the monotonic clock) of every marker update a websocket client
+    receives in ``seconds`` (viser wire format: two u64 lengths, zstd msgpack, binary buffers)."""
+    import asyncio
+    import re
 
-    def on_state(self, state) -> None:
-        pass
+    import websockets
+    import zstandard
 
-    def on_error(self, exc) -> None:
-        pass
+    pat = re.compile(rb'data-t="([0-9.]+)"')
+    dctx = zstandard.ZstdDecompressor()
+    out: list[tuple[float, int]] = []
 
-    def stop(self) -> None:
-        pass
+    async def run() -> None:
+        async with websockets.connect(f"ws://127.0.0.1:{port}", subprotocols=["viser-v1.1.1"],
+                                      max_size=None) as ws:
+            t_end = time.monotonic() + seconds
+            last = None
+            while time.monotonic() < t_end:
+                try:
+                    msg = await asyncio.wait_for(ws.recv(), timeout=max(0.01, t_end - time.monotonic()))
+                except asyncio.TimeoutError:
+                    break
+                now = time.monotonic_ns()
+                if not isinstance(msg, bytes) or len(msg) < 16:
+                    continue
+                n_in, n_c = int.from_bytes(msg[:8], "little"), int.from_bytes(msg[8:16], "little")
+                inner = dctx.decompress(msg[16:16 + n_c], max_output_size=n_in)
+                found = pat.findall(inner)
+                if found and found[-1] != last:
+                    last = found[-1]
+                    out.append((float(last), now))
+
+    asyncio.run(run())
+    return out
+
+
+def _stamps(capacity: int = 2_000_000):
+    from app.pipeline import Listener
+
+    class _Stamps(Listener):
+        """Keeps (t_s, t_host_ns) of every sample (preallocated, no per-sample objects)."""
+
+        def __init__(self) -> None:
+            self.t = np.empty(capacity)
+            self.host = np.empty(capacity, np.int64)
+            self.n = 0
+
+        def on_samples(self, samples) -> None:
+            k = self.n
+            m = min(len(samples), len(self.t) - k)
+            for j in range(m):
+                s = samples[j]
+                self.t[k + j] = s.t_s
+                self.host[k + j] = s.t_host_ns
+            self.n = k + m
+
+    return _Stamps()
 
 
 def _pipeline(realtime: bool, seconds: float):
@@ -115,11 +156,11 @@ def dismiss_toasts(page) -> None:
                                { const b = el.querySelector('button'); if (b) b.click(); else el.remove(); } }""")
 
 
-def _cpu_run(seconds: float, with_view: bool, page=None) -> dict:
+def _cpu_run(seconds: float, with_view: bool, page=None, wire: bool = False) -> dict:
     from app.view import BenchView
 
     pipe = _pipeline(True, seconds)
-    stamps = _Stamps()
+    stamps = _stamps()
     pipe.add_listener(stamps)
     view = BenchView(pipe, port=0) if with_view else None
     seen = []
@@ -128,27 +169,45 @@ def _cpu_run(seconds: float, with_view: bool, page=None) -> dict:
         if page is not None and view is not None:
             wait_live(page, view.url)
             page.evaluate(_OBSERVE_JS)
+            page.evaluate(_RAF_JS)
         c0, w0 = time.process_time(), time.monotonic()
         r0 = _thread_cpu_s(view._thread.native_id) if view is not None else 0.0
         tick0 = view.ticks if view is not None else 0
-        time.sleep(seconds)
+        wire_seen = _wire_probe(view.port, seconds) if (wire and view is not None) else None
+        if wire_seen is None:
+            time.sleep(seconds)
         cpu, wall = time.process_time() - c0, time.monotonic() - w0
         render_cpu = (_thread_cpu_s(view._thread.native_id) - r0) if view is not None else 0.0
+        frames = 0
         if page is not None and view is not None:
             seen = page.evaluate("() => window.__seen")
+            frames = page.evaluate("() => window.__frames")
         ticks = view.ticks - tick0 if view is not None else 0
     finally:
         pipe.stop()
         if view is not None:
             view.close()
     out = {"cpu_fraction": cpu / wall, "render_thread_cpu_fraction": render_cpu / wall,
-           "samples_per_s": pipe.stats.samples / max(pipe.stats.elapsed_s, 1e-9), "renders": ticks}
+           "samples_per_s": pipe.stats.samples / max(pipe.stats.elapsed_s, 1e-9), "renders": ticks,
+           "page_frames_per_s": frames / wall}
     if seen:
         out["latency_ms"] = _latencies(stamps, seen)
+    if wire_seen:
+        out["wire_latency_ms"] = _wire_latencies(stamps, wire_seen)
     return out
 
 
-def _latencies(stamps: _Stamps, seen) -> np.ndarray:
+def _wire_latencies(stamps, seen) -> np.ndarray:
+    t, host = stamps.t[:stamps.n], stamps.host[:stamps.n]
+    lat = []
+    for t_state, recv_ns in seen[1:]:
+        k = int(np.searchsorted(t, t_state + 1e-9, side="right")) - 1
+        if k >= 0:
+            lat.append((recv_ns - host[k]) * 1e-6)
+    return np.asarray(lat)
+
+
+def _latencies(stamps, seen) -> np.ndarray:
     t, host = stamps.t[:stamps.n], stamps.host[:stamps.n]
     offset_ns = time.time_ns() - time.monotonic_ns()  # monotonic -> epoch (same machine)
     lat = []
@@ -200,8 +259,9 @@ def bench_view(seconds: float = 12.0, rss_seconds: float = 30.0, rss_every_s: fl
         rss_seconds, rss_every_s = 3600.0, 60.0
     have_browser = os.path.exists(CHROMIUM) or shutil.which("chromium") is not None
     res: dict = {}
-    print("view benchmark: emu:bridge at 200 Hz, view at 20 Hz scene / 4 Hz plot")
+    print("view benchmark: emu:bridge at 200 Hz, view pushes each state (<= 20 Hz), text and plots at 4 Hz")
     base = _cpu_run(seconds, with_view=False)
+    wire = _cpu_run(seconds, with_view=True, wire=True).get("wire_latency_ms", np.zeros(0))
     if have_browser:
         from playwright.sync_api import sync_playwright
 
@@ -225,6 +285,11 @@ def bench_view(seconds: float = 12.0, rss_seconds: float = 30.0, rss_every_s: fl
     res["render_thread_cpu_fraction"] = with_view["render_thread_cpu_fraction"]
     res["renders_per_s"] = with_view["renders"] / seconds  # the server's pushes
     res["input_samples_per_s"] = with_view["samples_per_s"]
+    if wire.size:
+        res.update({"wire_latency_ms_median": float(np.median(wire)),
+                    "wire_latency_ms_p90": float(np.percentile(wire, 90)),
+                    "wire_latency_ms_p99": float(np.percentile(wire, 99)), "wire_updates_per_s": wire.size / seconds})
+    res["page_frames_per_s"] = with_view.get("page_frames_per_s", 0.0)
     if lat.size:
         res.update({"latency_ms_median": float(np.median(lat)), "latency_ms_p90": float(np.percentile(lat, 90)),
                     "latency_ms_p99": float(np.percentile(lat, 99)), "latency_ms_max": float(lat.max()),
@@ -234,7 +299,12 @@ def bench_view(seconds: float = 12.0, rss_seconds: float = 30.0, rss_every_s: fl
                                     / max((rows[-1][0] - rows[min(1, len(rows) - 1)][0]) / 60.0, 1e-9))
     res["max_speed_samples_per_s"] = rows[-1][2] / max(rows[-1][0], 1e-9)
     print(f"\ninput {res['input_samples_per_s']:.1f} samples/s, {res['renders_per_s']:.1f} renders/s")
+    if wire.size:
+        print(f"sample-to-wire latency (websocket client, {wire.size} updates = {res['wire_updates_per_s']:.1f}/s): "
+              f"median {res['wire_latency_ms_median']:.1f} ms, p90 {res['wire_latency_ms_p90']:.1f} ms, "
+              f"p99 {res['wire_latency_ms_p99']:.1f} ms")
     if lat.size:
+        print(f"page frame rate (software WebGL): {res['page_frames_per_s']:.1f} frames/s")
         print(f"sample-to-screen latency (one page, {lat.size} page updates = {res['page_updates_per_s']:.1f}/s): "
               f"median {res['latency_ms_median']:.0f} ms, p90 {res['latency_ms_p90']:.0f} ms, "
               f"p99 {res['latency_ms_p99']:.0f} ms, max {res['latency_ms_max']:.0f} ms")

@@ -166,16 +166,26 @@ class Calibrator:
         i = 0
         n = data.shape[0]
         t = data[:, 0]
+        # An epoch closes with the sample that reaches its end to within half a sample period: that
+        # sample belongs to it, so the epoch is out as soon as that sample is in, without waiting
+        # for the next one (which a device sending 8 samples per frame delivers 40 ms later). The
+        # rule looks at each sample's time only, so the result does not depend on the chunking.
+        half = 0.5 * self._nominal_dt
         while i < n:
             end_t = self._t_epoch_end
-            j = int(np.searchsorted(t, end_t, side="left"))
-            if j >= n and not final:
+            j = int(np.searchsorted(t, end_t - half, side="left"))
+            if j < n:
+                if t[j] < end_t + half:
+                    j += 1
+                j = max(j, i + 1)
+            elif not final:
                 break  # epoch not complete yet: keep the rest pending
-            j = max(j, i + 1) if j < n else n
+            else:
+                j = n
             out.append(self._process_epoch(data[i:j]))
             i = j
             self._t_epoch_end = end_t + self.cfg.epoch_s
-            while i < n and t[i] >= self._t_epoch_end + self.cfg.epoch_s:
+            while i < n and t[i] >= self._t_epoch_end + self.cfg.epoch_s - half:
                 self._t_epoch_end += self.cfg.epoch_s  # gap: skip empty epochs
         if i < n:
             self._pending, self._pending_n = [data[i:]], n - i
