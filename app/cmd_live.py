@@ -35,6 +35,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--headless", action="store_true", help="no view: print a summary at the end")
     p.add_argument("--estimates", metavar="OUT.csv", help="write the bias estimates (rad/s) per epoch")
     p.add_argument("--record", metavar="OUT.mcap", help="record to this MCAP file")
+    p.add_argument("--notes", default="", help="free text stored in the recording's metadata")
     p.add_argument("--inject-gyro-bias-dps", metavar="X,Y,Z", type=dps_triplet,
                    help="add this bias (deg/s) to the gyro given to the calibrator")
     p.add_argument("--port", type=int, default=8080, help="view port (0 = a free one)")

@@ -420,6 +420,7 @@ class BenchView:
         if replay is not None:
             self._add_replay_panel(gui, replay)
         with gui.add_folder("Controls"):
+            self.txt_notes = gui.add_text("Notes for the recording", "", visible=replay is None)
             self.btn_record = gui.add_button("Start recording", visible=replay is None)
             self.btn_record.on_click(lambda _e: self.toggle_recording())
             self.btn_reference = gui.add_button("Start reference period")
@@ -571,7 +572,8 @@ class BenchView:
                 try:
                     rec = McapRecorder(path, source=self.pipe.source, metadata={
                         "context": self.context or "", "device_uri": info.uri,
-                        "injected_gyro_bias_dps": list(self._inject()), "simulation": self.sim_meta})
+                        "injected_gyro_bias_dps": list(self._inject()), "simulation": self.sim_meta,
+                        "notes": str(self.txt_notes.value)})
                 except Exception as err:  # noqa: BLE001 - shown in the view; calibration goes on
                     self.error = str(err)
                     return None

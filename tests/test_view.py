@@ -171,6 +171,7 @@ def test_view_server_on_live_pipeline(tmp_path, monkeypatch):
         assert len(view.plot.data) == 10 and len(view.timeline.data) == 1 + len(TIMELINE_ROWS)
         assert view.timeline.data[0].size > 0 and view.path.points.shape[1:] == (2, 3)
         # record button: a file that grows, named by date/device/context, then stops
+        view.txt_notes.value = "left hand, stairs"
         path = view.toggle_recording()
         assert path is not None and path.endswith("_emu-icm20948_mixed.mcap")
         time.sleep(1.0)
@@ -181,6 +182,7 @@ def test_view_server_on_live_pipeline(tmp_path, monkeypatch):
         from app.recorder import read_recording_mcap
 
         assert len(read_recording_mcap(path)) > 100
+        assert read_recording_mcap(path).meta["gyrocal"]["notes"] == "left hand, stairs"
         # mark a reference period while recording: plotted, in the status, in the file
         path = view.toggle_recording()
         assert view.toggle_reference() is None and view.btn_reference.label == "End reference period"
