@@ -87,6 +87,7 @@ class ViewModel:
         self.path_every_s = path_every_s
         self._path: collections.deque = collections.deque(maxlen=max(2, int(path_s / path_every_s)))
         self.reference: dict[str, Any] | None = None  # {"t0_s", "t1_s", "bias_rad_s", "std_rad_s", "n", "source"}
+        self.saved_note: str | None = None  # where and when the calibration was last saved
         self._lock = threading.Lock()
         self.state: CalibrationState | None = None
         self.n_states = 0
@@ -247,6 +248,14 @@ class ViewModel:
                     f"{ax} {b[i] - rb[i]:+.3f}" for i, ax in enumerate("xyz")))
         else:
             lines.append("**motion** waiting for data")
+        cfg = getattr(pipe, "config", None)
+        prior = getattr(cfg, "prior_gyro_bias_rad_s", None)
+        if prior is not None:
+            ps = getattr(cfg, "prior_gyro_bias_sigma_rad_s", None) or (math.nan,) * 3
+            lines.append("**started from the saved calibration** (deg/s) " + "  ".join(
+                f"{ax} {prior[i] / DEG:+.3f} ± {ps[i] / DEG:.3f}" for i, ax in enumerate("xyz")))
+        if self.saved_note:
+            lines.append(f"**saved** {self.saved_note}")
         if any(inject_dps):
             lines.append(f"**injected** {inject_dps[0]:g}, {inject_dps[1]:g}, {inject_dps[2]:g} deg/s")
         lines.append(f"**recording** {recording or 'off'}" + (f" · backlog {backlog}" if backlog else ""))
@@ -610,6 +619,7 @@ class BenchView:
             self.error = f"saving calibration failed: {err}"
             return None
         self.error = None
+        self.model.saved_note = f"{path} at t = {self.model.state.t_s:.1f} s ({time.strftime('%H:%M:%S')})"
         return str(path)
 
     # -------------------------------------------------------------- rendering

@@ -87,6 +87,23 @@ def test_reference_marker_mean_and_spread():
     assert mk.stop() is None  # nothing marked
 
 
+def test_status_shows_the_saved_calibration_prior():
+    from types import SimpleNamespace
+
+    from app.pipeline import PipelineStats
+    from drivers.source import DeviceInfo, LinkStats
+    from estimator.calibrator import CalibratorConfig
+
+    cfg = CalibratorConfig(prior_gyro_bias_rad_s=(np.radians(1.5), 0.0, np.radians(-0.25)),
+                           prior_gyro_bias_sigma_rad_s=(np.radians(0.1),) * 3)
+    pipe = SimpleNamespace(config=cfg, stats=PipelineStats(),
+                           source=SimpleNamespace(info=DeviceInfo("emu:x", "d", "chip"), stats=LinkStats()))
+    md = ViewModel().status_markdown(pipe, None, (0.0, 0.0, 0.0), None)
+    assert "**started from the saved calibration** (deg/s) x +1.500 ± 0.100" in md and "z -0.250" in md
+    pipe.config = CalibratorConfig()
+    assert "saved calibration" not in ViewModel().status_markdown(pipe, None, (0.0, 0.0, 0.0), None)
+
+
 def test_view_model_bounded_history_and_constraint_table():
     m = ViewModel(history_s=30.0, max_points=100)
     for k in range(2000):  # 100 s at 20 Hz
@@ -208,6 +225,8 @@ def test_view_server_on_live_pipeline(tmp_path, monkeypatch):
         assert pipe.stats.samples > n0 and pipe.running
         saved = view.save_calibration()
         assert saved is not None and saved.startswith(str(tmp_path / "config")), view.error
+        view.render(plot=False)
+        assert f"**saved** {saved}" in view.md_status.content
         view.paused = True
         t0 = view.ticks
         time.sleep(0.3)
