@@ -58,9 +58,9 @@ CONSTRAINT_LABELS = {
 
 TIMELINE_ROWS = ("motion",) + CONSTRAINTS  # bottom to top in the timeline strip
 MOTION_LEVEL = {m: i for i, m in enumerate(MOTION_STATES)}
-TIMELINE_LABELS = {"motion": "motion", "zero_rate": "zero rate", "pseudo_position": "pseudo-pos.",
-                   "pseudo_velocity": "pseudo-vel.", "stride": "stride", "walk_level": "walk level",
-                   "accel_tight": "accel. tight", "accel_loose": "accel. loose", "mag": "magnetometer"}
+TIMELINE_LABELS = {"motion": "motion", "zero_rate": "zero rate", "pseudo_position": "pseudo-pos",
+                   "pseudo_velocity": "pseudo-vel", "stride": "stride", "walk_level": "walk level",
+                   "accel_tight": "acc tight", "accel_loose": "acc loose", "mag": "mag"}
 
 
 def q_viser_from_q_nb(q_nb) -> tuple[float, float, float, float]:
@@ -418,11 +418,11 @@ class BenchView:
                 for r, c in zip(TIMELINE_ROWS, row_colors)]
             labels = tuple(TIMELINE_LABELS[r] for r in TIMELINE_ROWS)
             self.timeline = gui.add_uplot(
-                data=tuple(np.zeros(0) for _ in range(len(TIMELINE_ROWS) + 1)), series=tuple(tl_series),
+                data=_placeholder(len(TIMELINE_ROWS) + 1), series=tuple(tl_series),
                 title="Constraint timeline (last 3 min)",
                 scales={"x": uplot.Scale(time=False, auto=True), "y": uplot.Scale(auto=False, range=(-0.2, 9.0))},
                 axes=(uplot.Axis(), uplot.Axis(splits=tuple(k + 0.35 for k in range(len(TIMELINE_ROWS))),
-                                               values=labels, size=90)),
+                                               values=labels, size=100)),
                 legend=uplot.Legend(show=False), aspect=1.6)
         with gui.add_folder("Bias convergence") as self._bias_folder:
             self.plot = self._add_bias_plot(with_reference=False)
@@ -492,7 +492,7 @@ class BenchView:
         bands = tuple(uplot.Band(series=(5 + 2 * i, 4 + 2 * i), fill=c + "22") for i, c in enumerate(colors))
         self._plot_has_reference = with_reference
         return self.server.gui.add_uplot(
-            data=tuple(np.zeros(0) for _ in series), series=tuple(series), bands=bands,
+            data=_placeholder(len(series)), series=tuple(series), bands=bands,
             title="Gyro bias ± 1σ" + (" (dashed: reference)" if with_reference else ""),
             scales={"x": uplot.Scale(time=False, auto=True)}, aspect=1.6, order=order)
 
@@ -668,7 +668,7 @@ class BenchView:
                 self.md_constraints.content = self.model.constraint_markdown()
                 if self.replay is not None:
                     self.md_replay.content = self._replay_markdown()
-            if plot:
+            if plot and s is not None:  # nothing to plot before the first state
                 self._render_plots()
 
     def _render_plots(self) -> None:
@@ -679,8 +679,11 @@ class BenchView:
             self.plot.remove()
             with self._bias_folder:
                 self.plot = self._add_bias_plot(with_reference=True, order=order)
-        self.plot.data = arrays + (tuple(ref) if ref is not None else ())
-        self.timeline.data = self.model.timeline_arrays()
+        if arrays[0].size:  # never an empty chart: see _placeholder
+            self.plot.data = arrays + (tuple(ref) if ref is not None else ())
+        timeline = self.model.timeline_arrays()
+        if timeline[0].size:
+            self.timeline.data = timeline
         if self.cb_path.value:
             self.path.points = self.model.path_segments_m()
 
@@ -717,6 +720,13 @@ class BenchView:
         if self.recorder is not None and self.pipe is not None:
             self.toggle_recording()
         self.server.stop()
+
+
+def _placeholder(n_arrays: int) -> tuple[np.ndarray, ...]:
+    """One point at t = 0 for a chart that has no data yet. viser's uPlot keeps the x range
+    relative to the data's span; an empty first array gives an infinite span and a NaN range that
+    the chart never recovers from (the page then shows an empty plot for good)."""
+    return tuple(np.zeros(1) for _ in range(n_arrays))
 
 
 def parse_speed(text) -> float:

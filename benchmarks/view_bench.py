@@ -111,12 +111,12 @@ def _stamps(capacity: int = 2_000_000):
     return _Stamps()
 
 
-def _pipeline(realtime: bool, seconds: float):
+def _pipeline(realtime: bool, seconds: float, still_s: float = 5.0):
     from app.cmd_demo import standing_start_feed
     from app.pipeline import Pipeline
     from drivers.registry import open_source
 
-    feed, _ = standing_start_feed("mixed", seconds + 10.0, 1, 5.0)
+    feed, _ = standing_start_feed("mixed", seconds + 10.0, 1, still_s)
     return Pipeline(open_source("emu:bridge", feed=feed, realtime=realtime))
 
 
@@ -317,23 +317,38 @@ def bench_view(seconds: float = 12.0, rss_seconds: float = 30.0, rss_every_s: fl
     return res
 
 
-def screenshot(path: str | Path, wait_s: float = 20.0, width: int = 1100, height: int = 1480) -> Path:
-    """A screenshot of the demo's live view after ``wait_s`` s (for the README)."""
+def screenshot(path: str | Path, wait_s: float = 50.0, width: int = 1100, height: int = 1950) -> Path:
+    """A screenshot of the demo's live view after ``wait_s`` s (for the README), with a reference
+    period marked during the standing start."""
     from playwright.sync_api import sync_playwright
 
     from app.view import BenchView
 
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    pipe = _pipeline(True, 120.0)
+    still_s = 20.0
+    pipe = _pipeline(True, 120.0, still_s)
     view = BenchView(pipe, port=0, context="mixed")
+
+    def until(t_s: float) -> float:  # wait for device time t_s; returns the state's time
+        while view.model.state is None or view.model.state.t_s < t_s:
+            time.sleep(0.05)
+        return view.model.state.t_s
+
     try:
-        pipe.start()
         with sync_playwright() as p:
             ctx, page = open_browser(p, width, height)
             try:
-                wait_live(page, view.url)
-                time.sleep(wait_s)
+                page.goto(view.url)
+                page.wait_for_function("() => Number(document.querySelector('#bench-state')?.dataset.tick) > 0",
+                                       timeout=60000)
+                pipe.start()  # the walk starts by standing still for still_s
+                t0 = until(0.0)
+                until(t0 + 0.5)
+                view.toggle_reference()  # mark a reference there, as a user would
+                until(t0 + 4.0)
+                view.toggle_reference()
+                until(max(t0, 0.0) + wait_s)
                 dismiss_toasts(page)
                 time.sleep(1.0)
                 page.screenshot(path=str(path))

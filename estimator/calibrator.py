@@ -467,10 +467,10 @@ class Calibrator:
         nominal = self._nominal_dt
         max_dt = 5.0 * nominal
         scale = self.cfg.learn_scale_factors
-        C = [0.0] * 9
+        C0 = C1 = C2 = C3 = C4 = C5 = C6 = C7 = C8 = 0.0  # integral of C_nb dt (locals: faster than a list)
         Cw = [0.0] * 9
         Cf = [0.0] * 9
-        fn = [0.0, 0.0, 0.0]
+        fn0 = fn1 = fn2 = 0.0
         T = 0.0
         yaw = 0.0
         vs = [0.0, 0.0, 0.0]
@@ -516,9 +516,9 @@ class Calibrator:
             rN += 0.5 * (vN + nN) * dt; rE += 0.5 * (vE + nE) * dt; rD += 0.5 * (vD + nD) * dt
             vN, vE, vD = nN, nE, nD
             # epoch integrals for the covariance propagation
-            C[0] += c00 * dt; C[1] += c01 * dt; C[2] += c02 * dt
-            C[3] += c10 * dt; C[4] += c11 * dt; C[5] += c12 * dt
-            C[6] += c20 * dt; C[7] += c21 * dt; C[8] += c22 * dt
+            C0 += c00 * dt; C1 += c01 * dt; C2 += c02 * dt
+            C3 += c10 * dt; C4 += c11 * dt; C5 += c12 * dt
+            C6 += c20 * dt; C7 += c21 * dt; C8 += c22 * dt
             if scale:  # integrals of C diag(omega) and C diag(f): only while scale factors are learnt
                 gxd, gyd, gzd = row[1] * dt, row[2] * dt, row[3] * dt
                 Cw[0] += c00 * gxd; Cw[1] += c01 * gyd; Cw[2] += c02 * gzd
@@ -528,7 +528,7 @@ class Calibrator:
                 Cf[0] += c00 * axd; Cf[1] += c01 * ayd; Cf[2] += c02 * azd
                 Cf[3] += c10 * axd; Cf[4] += c11 * ayd; Cf[5] += c12 * azd
                 Cf[6] += c20 * axd; Cf[7] += c21 * ayd; Cf[8] += c22 * azd
-            fn[0] += fN * dt; fn[1] += fE * dt; fn[2] += fD * dt
+            fn0 += fN * dt; fn1 += fE * dt; fn2 += fD * dt
             yaw += (c20 * gx + c21 * gy + c22 * gz) * dt
             T += dt
             if row[7] == row[7]:  # a new magnetometer reading (not NaN)
@@ -545,13 +545,12 @@ class Calibrator:
         self.r_n = [rN, rE, rD]
         self._last_t = last_t
         self.n_samples += len(rows)
-        # velocity spread over the current window (for the pseudo-velocity R)
         # velocity spread over the current window (pseudo-velocity R), from the epoch-end values
         self._v_sum += (vN, vE, vD)
         self._v_sq += (vN * vN, vE * vE, vD * vD)
         self._v_n += 1
-        ep = _Epoch(T, np.array(C).reshape(3, 3), np.array(Cw).reshape(3, 3),
-                    np.array(Cf).reshape(3, 3), np.array(fn), yaw)
+        ep = _Epoch(T, np.array(((C0, C1, C2), (C3, C4, C5), (C6, C7, C8))), np.array(Cw).reshape(3, 3),
+                    np.array(Cf).reshape(3, 3), np.array((fn0, fn1, fn2)), yaw)
         return ep, mag_sample, q_at_mag
 
     def _gap(self, dt: float) -> None:
