@@ -262,3 +262,22 @@ def test_demo_command_prints_url_and_serves(tmp_path):
             proc.wait()
     assert proc.returncode == 0, err
     assert "samples/s" in out
+
+
+def test_charts_are_never_sent_empty():
+    """viser's uPlot never recovers from an empty first data array (NaN x range): every chart
+    starts with one placeholder point, and an empty history (before data, after a seek) is not sent."""
+    view = BenchView(None, port=0)
+    try:
+        for chart in (view.plot, view.timeline):
+            assert all(a.size == 1 for a in chart.data)
+        view.render(plot=True)
+        assert view.plot.data[0].size == 1 and view.timeline.data[0].size == 1
+        view.model.push(fake_state(1.0))
+        view.render(plot=True)
+        assert view.plot.data[0][0] == 1.0 and view.timeline.data[0].size == 1
+        view.model.clear()  # as a replay seek does
+        view.render(plot=True)
+        assert view.plot.data[0][0] == 1.0  # the last real data stays until new data comes
+    finally:
+        view.close()
