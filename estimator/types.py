@@ -39,7 +39,8 @@ class UpdateRecord:
 
 @dataclass(frozen=True, slots=True)
 class CalibrationState:
-    """The calibrator's output at the end of one epoch (20 per second of data)."""
+    """The calibrator's output at the end of one output epoch (``CalibratorConfig.epoch_s``: 10 per
+    second of data by default)."""
 
     t_s: float
     gyro_bias_rad_s: tuple[float, float, float]
