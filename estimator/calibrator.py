@@ -275,7 +275,10 @@ class Calibrator:
         active: list[str] = []
         ep, mag_sample, q_at_mag = self._mechanize(blk)
         t_end = self._last_t
-        self.motion.push(blk[:, 4:7], blk[:, 1:4] - self.bg)
+        # raw rates: the detector uses only their spread (and mean-removed periodicity), which a
+        # constant bias does not change; removing the current estimate would put a step into its
+        # window each time an update moves the estimate, and a device lying still would look moved
+        self.motion.push(blk[:, 4:7], blk[:, 1:4])
         if mag_sample is not None:
             self._pending_mag = (mag_sample, q_at_mag)
         acc = self._ep_acc
