@@ -368,7 +368,11 @@ class Calibrator:
             H[:, SL.gyro_bias] = I3
             H[:, SL.gyro_scale] = np.diag(w_true_b)
             noise = (cfg.gyro_arw_dps_sqrt_hz * DEG) ** 2 / max(ep.dt, 1e-3)
-            R = np.full(3, noise + ms.gyro_std_rad_s**2 / blk.shape[0] + (0.003 * DEG) ** 2)
+            # a hand-held "still" device is not still: tremor and head/body sway are correlated
+            # over the last output epoch (0.1 s), so their spread does not average down with the
+            # number of samples; the per-axis spread of the raw rates enters R undivided (an upper
+            # bound that includes the sensor's white noise)
+            R = noise + blk[:, 1:4].var(axis=0) + (0.003 * DEG) ** 2
             apply("zero_rate", w_meas - w_pred, H, R)
 
         # ---- level 2: accelerometer ------------------------------------------------------
