@@ -244,6 +244,25 @@ def devices_section() -> None:
     md()
 
 
+def extra_seeds_table(dur: float, seeds=(3, 4, 5, 6)) -> None:
+    """The same walks with seeds never used while tuning: how typical seeds 1-2 are."""
+    rows = sim_table(seeds=seeds, duration_s=dur)
+    print(f"\nSeeds {seeds[0]}-{seeds[-1]} (never used for tuning)")
+    print_sim_table(rows)
+    md(f"**Seeds {seeds[0]}-{seeds[-1]}**, never used while tuning (same walks otherwise), worst per context:")
+    md()
+    md("| context | worst conv (s) | worst RMS (deg/s) | lowest 3-sigma coverage | walks meeting <= 60 s and <= 0.10 |")
+    md("|---|---|---|---|---|")
+    for ctx in SIM_CONTEXTS:
+        rs = [r for r in rows if r.context == ctx]
+        conv = np.array([[r.axes[a]["conv_time_s"] for a in "xyz"] for r in rs], float)
+        rms = np.array([[r.axes[a]["rms_after_conv"] for a in "xyz"] for r in rs], float)
+        ok = sum(1 for c, e in zip(conv, rms) if not np.isnan(c).any() and c.max() <= 60.0 and np.nanmax(e) <= 0.10)
+        worst_conv = "not converged" if np.isnan(conv).any() else f"{conv.max():.1f}"
+        md(f"| {ctx} | {worst_conv} | {np.nanmax(rms):.3f} | {min(r.coverage for r in rs):.2f} | {ok}/{len(rs)} |")
+    md()
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(prog="python -m benchmarks")
     ap.add_argument("--quick", action="store_true", help="one seed, 120 s walks")
@@ -278,6 +297,8 @@ def main() -> None:
     md(f"Worst convergence {np.nanmax(conv):.1f} s (target <= 60 s), worst RMS {np.nanmax(rms):.3f} deg/s "
        f"(target <= 0.10), mean RMS {np.nanmean(rms):.3f} deg/s; {nconv} axis(es) not converged.")
     md()
+    if not args.quick:
+        extra_seeds_table(dur)
     tyrex_table()
     anchors_table()
     speed_table()

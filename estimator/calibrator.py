@@ -367,7 +367,8 @@ class Calibrator:
             H = np.zeros((3, N_STATES))
             H[:, SL.gyro_bias] = I3
             H[:, SL.gyro_scale] = np.diag(w_true_b)
-            noise = (cfg.gyro_arw_dps_sqrt_hz * DEG) ** 2 / max(ep.dt, 1e-3)
+            # white noise of the mean over this output epoch's samples (not the longer filter epoch)
+            noise = (cfg.gyro_arw_dps_sqrt_hz * DEG) ** 2 / max(blk.shape[0] * self._nominal_dt, 1e-3)
             # a hand-held "still" device is not still: tremor and head/body sway are correlated
             # over the last output epoch (0.1 s), so their spread does not average down with the
             # number of samples; the per-axis spread of the raw rates enters R undivided (an upper
