@@ -28,6 +28,9 @@ def add_device_arguments(p: argparse.ArgumentParser) -> None:
                    help="emulators: the simulated walk (hold, ear, dangling, pocket, backpack, mixed, bench); "
                         "also the recording's context label")
     p.add_argument("--seed", type=int, default=1, help="emulators: simulator seed")
+    from .cmd_replay import add_latitude_argument
+
+    add_latitude_argument(p)
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -65,7 +68,7 @@ def build_pipeline(args, *, record_path=None):
 
     source, sim_meta = open_device(args.device, context=args.context, duration_s=args.duration,
                                    seed=getattr(args, "seed", 1))
-    config = CalibratorConfig()
+    config = CalibratorConfig(latitude_deg=float(getattr(args, "latitude", 45.0)))
     configure = None if getattr(args, "no_prior", True) else _with_prior
     inject = getattr(args, "inject_gyro_bias_dps", None)
     pipe = Pipeline(source, config=config, inject_gyro_bias_dps=inject, configure=configure)

@@ -25,6 +25,22 @@ def dps_triplet(text: str):
         raise argparse.ArgumentTypeError(str(err)) from None
 
 
+def latitude_deg(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected degrees, got {text!r}") from None
+    if not -90.0 <= v <= 90.0:
+        raise argparse.ArgumentTypeError(f"latitude must be within -90..90 deg, got {text}")
+    return v
+
+
+def add_latitude_argument(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--latitude", type=latitude_deg, default=45.0, metavar="DEG",
+                   help="where the walk was made (gravity, earth rate, and the magnetometer's dip prior "
+                        "for a device held flat: set it in the southern hemisphere), default 45")
+
+
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("input", help="gyrocal CSV, gyrocal MCAP recording, or a supported published format")
     p.add_argument("--estimates", metavar="OUT.csv", help="write the bias estimates (rad/s) per epoch")
@@ -33,6 +49,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--report", metavar="OUT.json", help="write a JSON summary")
     p.add_argument("--accel-coupling", choices=("tight", "loose"), default="tight")
     p.add_argument("--no-mag", action="store_true", help="ignore the magnetometer")
+    add_latitude_argument(p)
     p.add_argument("--no-progress", action="store_true")
     p.add_argument("--view", action="store_true",
                    help="show the replay in the bench view (paced by the timestamps; pause and seek there)")
@@ -57,7 +74,8 @@ def load_input(path: str):
 def config_from_args(args):
     from estimator.calibrator import CalibratorConfig
 
-    return CalibratorConfig(accel_coupling=args.accel_coupling, use_mag=not args.no_mag)
+    return CalibratorConfig(accel_coupling=args.accel_coupling, use_mag=not args.no_mag,
+                            latitude_deg=float(getattr(args, "latitude", 45.0)))
 
 
 def summary(res) -> dict:

@@ -21,7 +21,7 @@ import numpy as np
 from drivers.errors import GyrocalError
 from estimator.scoring import score_estimates
 
-from .cmd_replay import config_from_args, dps_triplet, load_input, summary
+from .cmd_replay import add_latitude_argument, config_from_args, dps_triplet, load_input, summary
 from .replay import replay_recording
 
 DEG = math.pi / 180.0
@@ -56,6 +56,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--jobs", type=int, default=1, metavar="N", help="parallel processes for a folder")
     p.add_argument("--accel-coupling", choices=("tight", "loose"), default="tight")
     p.add_argument("--no-mag", action="store_true")
+    add_latitude_argument(p)
     p.add_argument("--no-progress", action="store_true")
 
 
@@ -134,7 +135,8 @@ def validate_one(path: str, opts: dict) -> dict:
     ref, t_end, ref_desc, ref_period = resolve_reference(rec, path, opts.get("span"), None, opts.get("inject"),
                                                          file_ref=opts.get("file_ref"))
     cfg = config_from_args(argparse.Namespace(accel_coupling=opts.get("accel_coupling", "tight"),
-                                              no_mag=opts.get("no_mag", False)))
+                                              no_mag=opts.get("no_mag", False),
+                                              latitude=opts.get("latitude", 45.0)))
     res = replay_recording(rec, inject_gyro_bias_dps=opts.get("inject"), config=cfg,
                            progress=opts.get("progress", False))
     if res.t_s.size == 0:
@@ -289,7 +291,7 @@ def run(args) -> int:
         raise GyrocalError("give either --reference or --reference-file, not both")
     file_ref = reference_from_files(args.reference_file) if args.reference_file else None
     opts = {"span": args.reference, "file_ref": file_ref, "inject": args.inject_gyro_bias_dps,
-            "band": args.band_dps, "accel_coupling": args.accel_coupling, "no_mag": args.no_mag,
+            "band": args.band_dps, "accel_coupling": args.accel_coupling, "no_mag": args.no_mag, "latitude": args.latitude,
             "plots": not args.no_plots, "progress": None if not args.no_progress else False}
     if is_batch_folder(args.input):
         opts["progress"] = False

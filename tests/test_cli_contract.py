@@ -129,3 +129,18 @@ def test_convert_refuses_an_unknown_output_suffix(walk_csv, tmp_path, capsys):
     path, _ = walk_csv
     assert main(["convert", str(path), str(tmp_path / "x.txt")]) == 2
     assert "x.txt" in capsys.readouterr().err
+
+
+def test_latitude_option_reaches_the_calibrator_and_is_checked(walk_csv, capsys):
+    import argparse
+
+    from app.cmd_replay import config_from_args
+
+    cfg = config_from_args(argparse.Namespace(accel_coupling="tight", no_mag=False, latitude=-33.9))
+    assert cfg.latitude_deg == -33.9
+    path, _ = walk_csv
+    for bad in ("95", "south"):
+        with pytest.raises(SystemExit) as e:
+            main(["replay", str(path), "--latitude", bad])
+        assert e.value.code == 2
+        assert "--latitude" in capsys.readouterr().err.strip().splitlines()[-1]
