@@ -396,7 +396,10 @@ class BenchView:
         # (6.9 -> 16.8 frames/s under software WebGL), which halves the sample-to-screen latency
         sc.configure_default_lights(enabled=True, cast_shadow=False)
         sc.configure_environment_map(None)
-        sc.add_grid("/level", width=1.0, height=1.0, cell_size=0.05, section_size=0.25, plane="xy")
+        # the level plane as plain line segments: viser's shader grid costs half the page's frame time
+        # under software WebGL (17 -> 31 frames/s without it)
+        sc.add_line_segments("/level", _level_grid_segments(half_m=0.5, step_m=0.1), colors=(175, 175, 185),
+                             thickness=1.0, thickness_units="screen")
         sc.add_arrows("/north", points=np.array([[[0.0, 0.0, 0.0], [0.3, 0.0, 0.0]]], np.float32),
                       colors=(220, 30, 30), shaft_radius=0.003, head_radius=0.009, head_length=0.025)
         sc.add_label("/north/label", "N", position=(0.33, 0.0, 0.0))
@@ -724,6 +727,14 @@ class BenchView:
         if self.recorder is not None and self.pipe is not None:
             self.toggle_recording()
         self.server.stop()
+
+
+def _level_grid_segments(half_m: float, step_m: float) -> np.ndarray:
+    """Line segments (N, 2, 3) of a square grid in the level plane z = 0, centred on the origin."""
+    ticks = np.arange(-half_m, half_m + 1e-9, step_m)
+    segs = [((x, -half_m, 0.0), (x, half_m, 0.0)) for x in ticks]
+    segs += [((-half_m, y, 0.0), (half_m, y, 0.0)) for y in ticks]
+    return np.asarray(segs, np.float32)
 
 
 def _placeholder(n_arrays: int) -> tuple[np.ndarray, ...]:
