@@ -237,7 +237,7 @@ class ViewModel:
             sg = np.asarray(s.gyro_bias_sigma_rad_s) / DEG
             lines.append(f"**motion** {s.motion} · **t** {s.t_s:.2f} s · **active** "
                          f"{' + '.join(self.active) or 'none'}")
-            lines.append("**bias** (deg/s) " + "  ".join(
+            lines.append(f"**bias** (deg/s{', injected part removed' if any(inject_dps) else ''}) " + "  ".join(
                 f"{ax} {b[i]:+.3f} ± {sg[i]:.3f}{' ✓' if s.published[i] else ''}" for i, ax in enumerate("xyz")))
             lines.append("**scale** " + "  ".join(f"{v:+.4f}" for v in s.gyro_scale))
             ref = self.reference
@@ -480,11 +480,13 @@ class BenchView:
         return (f"**replay** {r.name} · {state} at {speed}  \n"
                 f"**position** {r.position_s:.1f} / {r.duration_s:.1f} s")
 
-    def _add_bias_plot(self, with_reference: bool, order: float | None = None):
-        """The bias plot: estimate and ±1σ band per axis, plus the reference as dashed lines.
+    def _add_bias_plot(self, with_reference: bool, with_injected: bool = False, order: float | None = None):
+        """The bias plot: estimate and ±1σ band per axis, the reference as dashed lines, and the
+        injected bias as dotted lines while one is injected (the estimate then includes it, as the
+        filter sees it, and the reference line is the device's reference plus the injected part).
 
         viser's uPlot does not take new series on a live chart, so the plot is rebuilt (in place)
-        when the first reference becomes known."""
+        when a reference or an injection appears or goes."""
         import viser.uplot as uplot
 
         colors = ("#d62728", "#2ca02c", "#1f77b4")
@@ -493,14 +495,20 @@ class BenchView:
         for a, c in zip("xyz", colors):
             series += [uplot.Series(label=f"{a}-σ", stroke=c + "55", width=1),
                        uplot.Series(label=f"{a}+σ", stroke=c + "55", width=1)]
+        notes = []
         if with_reference:
             series += [uplot.Series(label=f"ref {a}", stroke=c, width=1.5, dash=(6.0, 4.0))
                        for a, c in zip("xyz", colors)]
+            notes.append("dashed: reference" + (" + injected" if with_injected else ""))
+        if with_injected:
+            series += [uplot.Series(label=f"injected {a}", stroke=c, width=1.5, dash=(2.0, 3.0))
+                       for a, c in zip("xyz", colors)]
+            notes.append("dotted: injected")
         bands = tuple(uplot.Band(series=(5 + 2 * i, 4 + 2 * i), fill=c + "22") for i, c in enumerate(colors))
-        self._plot_has_reference = with_reference
+        self._plot_layout = (with_reference, with_injected)
         return self.server.gui.add_uplot(
             data=_placeholder(len(series)), series=tuple(series), bands=bands,
-            title="Gyro bias ± 1σ" + (" (dashed: reference)" if with_reference else ""),
+            title="Gyro bias ± 1σ" + (f" ({'; '.join(notes)})" if notes else ""),
             scales={"x": uplot.Scale(time=False, auto=True)}, aspect=1.6, order=order)
 
     def _reference_from_recording(self, replay) -> None:
@@ -679,15 +687,24 @@ class BenchView:
                 self._render_plots()
 
     def _render_plots(self) -> None:
-        arrays = self.model.plot_arrays(self._inject())
-        ref = self.model.reference_arrays(arrays[0])
-        if ref is not None and not self._plot_has_reference:
+        inj = tuple(float(v) for v in self._inject())
+        injected = any(inj)
+        arrays = self.model.plot_arrays((0.0, 0.0, 0.0) if injected else inj)  # (deg/s) as the filter sees it
+        t = arrays[0]
+        ref = self.model.reference_arrays(t)
+        extra: tuple = ()
+        if ref is not None:
+            extra += tuple(r + v for r, v in zip(ref, inj)) if injected else tuple(ref)
+        if injected:
+            extra += tuple(np.full(t.shape, v) for v in inj)
+        layout = (ref is not None, injected)
+        if layout != self._plot_layout:
             order = self.plot.order
             self.plot.remove()
             with self._bias_folder:
-                self.plot = self._add_bias_plot(with_reference=True, order=order)
-        if arrays[0].size:  # never an empty chart: see _placeholder
-            self.plot.data = arrays + (tuple(ref) if ref is not None else ())
+                self.plot = self._add_bias_plot(*layout, order=order)
+        if t.size:  # never an empty chart: see _placeholder
+            self.plot.data = arrays + extra
         timeline = self.model.timeline_arrays()
         if timeline[0].size:
             self.timeline.data = timeline

@@ -214,6 +214,13 @@ def test_view_server_on_live_pipeline(tmp_path, monkeypatch):
         # controls act on the pipeline
         view.inject_bias((1.0, 2.0, 3.0))
         assert pipe.inject_gyro_bias_dps == (1.0, 2.0, 3.0)
+        # the plot then shows the estimate as the filter sees it, the reference plus the injected
+        # part (dashed) and the injected bias (dotted)
+        view.render(plot=True)
+        d = view.plot.data
+        assert len(d) == 16 and np.allclose(d[13], 1.0) and np.allclose(d[15], 3.0)
+        assert np.allclose(d[10], np.degrees(ref["bias_rad_s"][0]) + 1.0)
+        assert "injected part removed" in view.md_status.content
         # an unwritable folder: the view shows the error, the calibration goes on
         (tmp_path / "afile").write_text("x")
         view.record_dir = tmp_path / "afile" / "sub"
