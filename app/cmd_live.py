@@ -9,10 +9,8 @@ from __future__ import annotations
 import argparse
 import math
 import signal
-import sys
 import threading
 
-from drivers.errors import GyrocalError
 
 from .cmd_replay import dps_triplet
 from .pipeline import EstimatesCsvWriter, Pipeline, ThreadedListener, open_device

@@ -23,7 +23,7 @@ Pure and deterministic: numpy and math only, no I/O, no clocks, no random number
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -32,7 +32,7 @@ from .earth import DEG, earth_rate_n_rad_s, normal_gravity_m_s2
 from .eskf import ErrorStateFilter
 from .layout import N_STATES, SL
 from .magcal import HardIronCollector
-from .motion import MotionDetector, MotionStats
+from .motion import MotionDetector
 from .rotation import dcm_to_quat, quat_from_rotvec, quat_mul, quat_normalize, quat_to_dcm, skew
 from .types import CalibrationState, UpdateRecord
 
@@ -481,8 +481,6 @@ class Calibrator:
         fn0 = fn1 = fn2 = 0.0
         T = 0.0
         yaw = 0.0
-        vs = [0.0, 0.0, 0.0]
-        vq = [0.0, 0.0, 0.0]
         mag_sample = None
         q_at_mag = None
         rows = blk.tolist()

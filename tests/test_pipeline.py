@@ -4,7 +4,6 @@ errors from the source end the run and are re-raised, reset and bias injection."
 from __future__ import annotations
 
 import math
-import threading
 import time
 
 import numpy as np

@@ -13,7 +13,6 @@ import pytest
 
 from app.pipeline import Pipeline, open_device
 from app.view import TIMELINE_ROWS, BenchView, ReferenceMarker, ViewModel, q_viser_from_q_nb
-from drivers.clock import VirtualClock
 from estimator.rotation import quat_from_rotvec, quat_to_dcm
 from estimator.types import CONSTRAINTS, CalibrationState, UpdateRecord
 
@@ -178,7 +177,7 @@ def test_view_server_on_live_pipeline(tmp_path, monkeypatch):
         s = view.model.state
         assert s is not None
         assert "samples/s" in view.md_status.content and "emu:icm20948" in view.md_status.content
-        assert f"data-tick=\"" in view.marker.content and view.ticks > 5
+        assert 'data-tick="' in view.marker.content and view.ticks > 5
         deadline = time.monotonic() + 10  # some epochs use no constraint: wait for one that does
         while not any(cb.value for cb in view.cb.values()) and time.monotonic() < deadline:
             time.sleep(0.05)

@@ -14,8 +14,7 @@ import numpy as np
 from ..feed import FeedValue
 from .i2c_bus import RegisterDevice, s16_be, s16_le, to_counts
 
-__all__ = ["Ak8963Emulator", "Ak09916Emulator", "Lis3mdlEmulator", "Qmc5883lEmulator",
-           "Hmc5883lEmulator"]
+__all__ = ["Ak8963Emulator", "Ak09916Emulator", "Qmc5883lEmulator", "Hmc5883lEmulator"]  # LIS3MDL: i2c_st
 
 # AK8963 in an MPU-9250: chip x = MPU y, chip y = MPU x, chip z = -MPU z (kernel inv_mpu_magn.c)
 C_SB_AK8963 = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])

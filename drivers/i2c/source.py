@@ -134,7 +134,6 @@ class I2CSource:
         return self._tr
 
     def open(self) -> None:
-        spec = self.spec
         if self._bus is None:
             self._bus = self._open_bus()
             self._owns_bus = True
