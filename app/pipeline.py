@@ -16,6 +16,7 @@ in ``PipelineStats.calibrator_dropped_batches``); the sampling thread never wait
 from __future__ import annotations
 
 import math
+import os
 import queue
 import threading
 import time
@@ -30,7 +31,7 @@ from estimator.calibrator import Calibrator, CalibratorConfig
 from estimator.types import CalibrationState
 
 __all__ = [
-    "Listener", "ThreadedListener", "Pipeline", "PipelineStats", "samples_to_arrays",
+    "Listener", "ListenerHub", "ThreadedListener", "Pipeline", "PipelineStats", "samples_to_arrays",
     "emulator_feed", "open_device", "EstimatesCsvWriter", "format_estimate_row",
 ]
 
@@ -159,6 +160,32 @@ def run_until(done: threading.Event, stop: Callable[[], None], duration_s: float
         stop()
 
 
+class ListenerHub:
+    """What a pipeline and a replay player share: their listeners, user annotations to them, and
+    handing calibrator epochs out (counted in ``stats.epochs``; the newest kept in ``last_state``).
+    Subclasses set ``listeners``, ``stats`` and ``last_state``."""
+
+    listeners: list[Listener]
+
+    def add_listener(self, listener: Listener) -> None:
+        self.listeners.append(listener)
+
+    def remove_listener(self, listener: Listener) -> None:
+        self.listeners = [x for x in self.listeners if x is not listener]
+
+    def annotate(self, kind: str, payload: dict[str, Any]) -> None:
+        """Hand a user annotation to every listener (the recorder writes it to ``/annotations``)."""
+        for lis in list(self.listeners):
+            lis.on_annotation(kind, payload)
+
+    def _emit(self, states: list[CalibrationState]) -> None:
+        for s in states:
+            self.stats.epochs += 1
+            self.last_state = s
+            for lis in self.listeners:
+                lis.on_state(s)
+
+
 @dataclass
 class PipelineStats:
     samples: int = 0
@@ -183,7 +210,7 @@ class PipelineStats:
         return self.samples / e if e > 0 else 0.0
 
 
-class Pipeline:
+class Pipeline(ListenerHub):
     """Source -> calibrator -> listeners, on two threads.
 
     Parameters
@@ -221,20 +248,9 @@ class Pipeline:
         self._cal = Calibrator(config)
 
     # -------------------------------------------------------------- control
-    def add_listener(self, listener: Listener) -> None:
-        self.listeners.append(listener)
-
-    def remove_listener(self, listener: Listener) -> None:
-        self.listeners = [x for x in self.listeners if x is not listener]
-
     def reset_filter(self) -> None:
         """Start a new calibrator (same config) at the next batch."""
         self._reset.set()
-
-    def annotate(self, kind: str, payload: dict[str, Any]) -> None:
-        """Hand a user annotation to every listener (the recorder writes it to ``/annotations``)."""
-        for lis in list(self.listeners):
-            lis.on_annotation(kind, payload)
 
     def start(self) -> Pipeline:
         self.source.open()
@@ -387,13 +403,6 @@ class Pipeline:
         finally:
             self._done.set()
 
-    def _emit(self, states: list[CalibrationState]) -> None:
-        for s in states:
-            self.stats.epochs += 1
-            self.last_state = s
-            for lis in self.listeners:
-                lis.on_state(s)
-
 
 # ------------------------------------------------------------------ estimates CSV (live)
 def format_estimate_row(s: CalibrationState) -> str:
@@ -493,29 +502,30 @@ def benchmark(device: str = "emu:mpu6050", seconds: float = 10.0, *, view: bool 
     rows = []
     while time.monotonic() - t0 < seconds and not pipe.wait(1.0):
         st = pipe.stats
-        rss_mb = _rss_mb()
-        rows.append((time.monotonic() - t0, st.samples - last[0], st.epochs - last[1], rss_mb))
+        rss = rss_mb()
+        rows.append((time.monotonic() - t0, st.samples - last[0], st.epochs - last[1], rss))
         last = (st.samples, st.epochs)
         print(f"t={rows[-1][0]:5.1f} s  samples/s={rows[-1][1]:7d}  epochs/s={rows[-1][2]:5d}  "
               f"queue={pipe._q.qsize()} batches  latency={st.last_latency_s * 1e3:.1f} ms  "
-              f"skipped batches={st.calibrator_dropped_batches}  RSS={rss_mb:.1f} MB", flush=True)
+              f"skipped batches={st.calibrator_dropped_batches}  RSS={rss:.1f} MB", flush=True)
     pipe.stop()
     if bench_view is not None:
         bench_view.close()
     el = time.monotonic() - t0
     cpu = time.process_time() - c0
     out = {"samples_per_s": pipe.stats.samples / el, "epochs_per_s": pipe.stats.epochs / el,
-           "cpu_fraction": cpu / el, "rss_mb": _rss_mb(),
+           "cpu_fraction": cpu / el, "rss_mb": rss_mb(),
            "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}
     print(" ".join(f"{k}={v:.3g}" for k, v in out.items()))
     return out
 
 
-def _rss_mb() -> float:
+def rss_mb() -> float:
+    """This process's resident memory in MB (Linux ``/proc``; NaN elsewhere)."""
     try:
         with open("/proc/self/statm") as f:
-            return int(f.read().split()[1]) * 4096 / 2**20
-    except OSError:
+            return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2**20
+    except (OSError, ValueError):
         return math.nan
 
 

@@ -295,6 +295,13 @@ def _iter_records(f, path):
         yield ("rec", rec)
 
 
+def _open_for_reading(path: Path):
+    try:
+        return open(path, "rb")
+    except OSError as err:
+        raise InputFormatError(path, f"cannot open ({err.strerror or err})") from err
+
+
 def read_recording_mcap(path) -> Recording:
     """Read a gyrocal MCAP into a ``Recording``; works on a file cut by a crash (every whole chunk).
 
@@ -303,10 +310,7 @@ def read_recording_mcap(path) -> Recording:
     from mcap.records import Channel, Message, Metadata
 
     path = Path(path)
-    try:
-        f = open(path, "rb")
-    except OSError as err:
-        raise InputFormatError(path, f"cannot open ({err.strerror or err})") from err
+    f = _open_for_reading(path)
     imu_ids: set[int] = set()
     state_ids: set[int] = set()
     ann_ids: set[int] = set()
@@ -390,10 +394,7 @@ def read_raw_frames(path) -> list[tuple[str, int, bytes]]:
     from mcap.records import Channel, Message
 
     path = Path(path)
-    try:
-        f = open(path, "rb")
-    except OSError as err:
-        raise InputFormatError(path, f"cannot open ({err.strerror or err})") from err
+    f = _open_for_reading(path)
     raw_ids: dict[int, str] = {}
     out: list[tuple[str, int, bytes]] = []
     with f:
@@ -415,10 +416,7 @@ def recover_mcap(src, dst) -> dict[str, Any]:
     src, dst = Path(src), Path(dst)
     if src.resolve() == dst.resolve():
         raise RecordingError(f"{dst}: output must differ from the input")
-    try:
-        fin = open(src, "rb")
-    except OSError as err:
-        raise InputFormatError(src, f"cannot open ({err.strerror or err})") from err
+    fin = _open_for_reading(src)
     try:
         fout = open(dst, "wb")
     except OSError as err:

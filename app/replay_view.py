@@ -25,7 +25,7 @@ from drivers.source import DeviceInfo, LinkStats
 from estimator.calibrator import Calibrator, CalibratorConfig
 
 from .io.recording import Recording
-from .pipeline import Listener, PipelineStats, run_until
+from .pipeline import Listener, ListenerHub, PipelineStats, run_until
 
 __all__ = ["ReplayPlayer", "run_replay_view"]
 
@@ -38,7 +38,7 @@ class _ReplaySourceInfo:
     stats: LinkStats
 
 
-class ReplayPlayer:
+class ReplayPlayer(ListenerHub):
     """Plays ``rec`` into a calibrator, paced by its timestamps.
 
     Parameters
@@ -109,12 +109,6 @@ class ReplayPlayer:
     def running(self) -> bool:
         return self._thread is not None and not self._done.is_set()
 
-    def add_listener(self, listener: Listener) -> None:
-        self.listeners.append(listener)
-
-    def remove_listener(self, listener: Listener) -> None:
-        self.listeners = [x for x in self.listeners if x is not listener]
-
     def pause(self) -> None:
         self._paused.set()
         self._wake.set()
@@ -134,11 +128,6 @@ class ReplayPlayer:
         with self._lock:
             self._seek_to = min(max(float(t_s), 0.0), self.duration_s)
         self._wake.set()
-
-    def annotate(self, kind: str, payload: dict) -> None:
-        """Hand a user annotation to the listeners (as ``Pipeline.annotate``)."""
-        for lis in list(self.listeners):
-            lis.on_annotation(kind, payload)
 
     def reset_filter(self) -> None:
         """A fresh calibrator from the current position on (no fast-forward)."""
@@ -199,13 +188,6 @@ class ReplayPlayer:
         st.batches += 1
         self.source.stats.samples += b - a
         return cal.push(self._t[a:b], g, rec.accel_m_s2[a:b], m)
-
-    def _emit(self, states) -> None:
-        for s in states:
-            self.stats.epochs += 1
-            self.last_state = s
-            for lis in self.listeners:
-                lis.on_state(s)
 
     def _fast_forward(self, cal: Calibrator, j: int) -> None:
         """Calibrate samples [0, j) unpaced (epochs shown as they come, so the plot has the history)."""
@@ -281,13 +263,12 @@ def run_replay_view(args, rec: Recording, config: CalibratorConfig | None) -> in
     """``gyrocal replay F --view``: the bench view driven by a ``ReplayPlayer`` until Ctrl-C.
 
     The first stdout line is JSON ``{"url": ..., "port": ..., "device": "replay:F"}``."""
-    import json
     import sys
 
     from drivers.errors import GyrocalError
 
     from .cmd_live import _StopFlag
-    from .view import BenchView, parse_speed
+    from .view import BenchView, announce, parse_speed
 
     try:
         player = ReplayPlayer(rec, speed=parse_speed(args.speed), config=config,
@@ -298,12 +279,7 @@ def run_replay_view(args, rec: Recording, config: CalibratorConfig | None) -> in
     view = BenchView(replay=player, host=getattr(args, "host", "127.0.0.1"), port=getattr(args, "port", 8080),
                      context=(rec.meta or {}).get("context"))
     player.start()
-    print(json.dumps({"url": view.url, "port": view.port, "device": player.source.info.uri}), flush=True)
-    print(f"gyrocal replay view at {view.url}  (Ctrl-C to stop)", flush=True)
-    if not getattr(args, "no_browser", False):
-        import webbrowser
-
-        webbrowser.open(view.url)
+    announce(view, player.source.info.uri, "gyrocal replay view", no_browser=getattr(args, "no_browser", False))
     try:
         player.run_for(getattr(args, "duration", None), stop)
     finally:

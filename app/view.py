@@ -58,6 +58,7 @@ CONSTRAINT_LABELS = {
 
 TIMELINE_ROWS = ("motion",) + CONSTRAINTS  # bottom to top in the timeline strip
 MOTION_LEVEL = {m: i for i, m in enumerate(MOTION_STATES)}
+CONSTRAINT_BIT = {c: 1 << k for k, c in enumerate(CONSTRAINTS)}
 TIMELINE_LABELS = {"motion": "motion", "zero_rate": "zero rate", "pseudo_position": "pseudo-pos",
                    "pseudo_velocity": "pseudo-vel", "stride": "stride", "walk_level": "walk level",
                    "accel_tight": "acc tight", "accel_loose": "acc loose", "mag": "mag"}
@@ -137,7 +138,7 @@ class ViewModel:
                 self._decim *= 2
             mask = 0
             for c in self.active:
-                mask |= 1 << (CONSTRAINTS.index(c) if c in CONSTRAINTS else 0)
+                mask |= CONSTRAINT_BIT.get(c, 0)
             level = MOTION_LEVEL.get(s.motion, 0)
             tb = math.floor(s.t_s / self.timeline_bin_s) * self.timeline_bin_s
             tl = self._timeline
@@ -427,7 +428,7 @@ class BenchView:
             self.timeline = gui.add_uplot(
                 data=_placeholder(len(TIMELINE_ROWS) + 1), series=tuple(tl_series),
                 title="Constraint timeline (last 3 min)",
-                scales={"x": uplot.Scale(time=False, auto=True), "y": uplot.Scale(auto=False, range=(-0.2, 9.0))},
+                scales={"x": uplot.Scale(time=False, auto=True), "y": uplot.Scale(auto=False, range=(-0.2, float(len(TIMELINE_ROWS))))},
                 axes=(uplot.Axis(), uplot.Axis(splits=tuple(k + 0.35 for k in range(len(TIMELINE_ROWS))),
                                                values=labels, size=100)),
                 legend=uplot.Legend(show=False), aspect=1.6)
@@ -511,9 +512,21 @@ class BenchView:
             title="Gyro bias ± 1σ" + (f" ({'; '.join(notes)})" if notes else ""),
             scales={"x": uplot.Scale(time=False, auto=True)}, aspect=1.6, order=order)
 
+    @staticmethod
+    def _recording_reference(rec, t0_s: float, t1_s: float) -> dict[str, Any] | None:
+        """The gyro mean and spread of ``rec`` over ``t0_s``..``t1_s`` (None: no samples there), in
+        the form ``ReferenceMarker.stop`` returns."""
+        from estimator.reference import reference_bias
+
+        try:
+            mean, std, n = reference_bias(rec.t_s, rec.gyro_rad_s, t0_s, t1_s)
+        except ValueError:
+            return None
+        return {"t0_s": t0_s, "t1_s": t1_s, "bias_rad_s": mean.tolist(), "std_rad_s": std.tolist(), "n": n}
+
     def _reference_from_recording(self, replay) -> None:
         """Replay: the recording's marked reference period, else its detected final static period."""
-        from estimator.reference import final_reference_period, reference_bias
+        from estimator.reference import final_reference_period
 
         rec = replay.rec
         marked = (rec.meta or {}).get("marked_reference_s")
@@ -521,13 +534,9 @@ class BenchView:
             period, source = (float(marked[0]), float(marked[1])), "marked"
         else:
             period, source = final_reference_period(rec.t_s, rec.gyro_rad_s, rec.accel_m_s2), "final static period"
-        if period is None:
-            return
-        try:
-            mean, std, n = reference_bias(rec.t_s, rec.gyro_rad_s, *period)
-        except ValueError:
-            return
-        self.model.set_reference(period[0], period[1], mean, std, n, source)
+        ref = self._recording_reference(rec, *period) if period is not None else None
+        if ref is not None:
+            self.model.set_reference(ref["t0_s"], ref["t1_s"], ref["bias_rad_s"], ref["std_rad_s"], ref["n"], source)
 
     def toggle_reference(self) -> dict[str, Any] | None:
         """Start marking a reference period, or end it: the gyro mean over it becomes the reference
@@ -544,17 +553,9 @@ class BenchView:
             ref = self.ref_marker.stop()
             self.btn_reference.label = "Start reference period"
             if self.replay is not None:  # the player feeds no raw samples: take them from the recording
-                from estimator.reference import reference_bias
-
-                s, rec = self.model.state, self.replay.rec
+                s = self.model.state
                 t1 = s.t_s if s is not None else self._replay_ref_t0
-                try:
-                    mean, std, n = reference_bias(rec.t_s, rec.gyro_rad_s, self._replay_ref_t0, t1)
-                except ValueError:
-                    ref = None
-                else:
-                    ref = {"t0_s": self._replay_ref_t0, "t1_s": t1, "bias_rad_s": mean.tolist(),
-                           "std_rad_s": std.tolist(), "n": n}
+                ref = self._recording_reference(self.replay.rec, self._replay_ref_t0, t1)
             if ref is None:
                 self.error = "reference period too short (no samples): hold the device still, then end it"
                 return None
@@ -746,6 +747,17 @@ class BenchView:
         self.server.stop()
 
 
+def announce(view: BenchView, device_uri: str, label: str = "gyrocal view", no_browser: bool = False) -> None:
+    """Print the JSON line ``{"url", "port", "device"}`` (first stdout line, for scripts and tests)
+    and a human line, and open a browser unless ``no_browser``."""
+    print(json.dumps({"url": view.url, "port": view.port, "device": device_uri}), flush=True)
+    print(f"{label} at {view.url}  (Ctrl-C to stop)", flush=True)
+    if not no_browser:
+        import webbrowser
+
+        webbrowser.open(view.url)
+
+
 def _level_grid_segments(half_m: float, step_m: float) -> np.ndarray:
     """Line segments (N, 2, 3) of a square grid in the level plane z = 0, centred on the origin."""
     ticks = np.arange(-half_m, half_m + 1e-9, step_m)
@@ -791,12 +803,7 @@ def run_view_app(args, *, device: str | None = None, built=None) -> int:
         raise
     if rec is not None:
         view.recorder = rec  # shown in the status; stopped with the pipeline
-    print(json.dumps({"url": view.url, "port": view.port, "device": pipe.source.info.uri}), flush=True)
-    print(f"gyrocal view at {view.url}  (Ctrl-C to stop)", flush=True)
-    if not getattr(args, "no_browser", False):
-        import webbrowser
-
-        webbrowser.open(view.url)
+    announce(view, pipe.source.info.uri, no_browser=getattr(args, "no_browser", False))
     try:
         pipe.run_for(getattr(args, "duration", None), stop)
     finally:

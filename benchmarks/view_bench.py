@@ -31,6 +31,8 @@ from pathlib import Path
 
 import numpy as np
 
+from app.pipeline import rss_mb
+
 CHROMIUM = "/usr/bin/chromium"
 FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
          "--disable-background-networking", "--disable-component-update", "--disable-sync",
@@ -129,11 +131,6 @@ def _thread_cpu_s(native_id: int) -> float:
         return math.nan
 
 
-def _rss_mb() -> float:
-    with open("/proc/self/statm") as f:
-        return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2**20
-
-
 def open_browser(p, width: int = 1280, height: int = 800):
     """One headless Chromium page (ecosystem.md s. 3 launch); returns (context, page)."""
     ctx = p.chromium.launch_persistent_context(tempfile.mkdtemp(prefix="gyrocal-chromium-"),
@@ -198,9 +195,11 @@ def _cpu_run(seconds: float, with_view: bool, page=None, wire: bool = False) -> 
 
 
 def _wire_latencies(stamps, seen) -> np.ndarray:
+    """ms from each sample's host receive time to the websocket receive (monotonic ns) of the first
+    state that includes it."""
     t, host = stamps.t[:stamps.n], stamps.host[:stamps.n]
     lat = []
-    for t_state, recv_ns in seen[1:]:
+    for t_state, recv_ns in seen[1:]:  # the first one predates the probe
         k = int(np.searchsorted(t, t_state + 1e-9, side="right")) - 1
         if k >= 0:
             lat.append((recv_ns - host[k]) * 1e-6)
@@ -208,15 +207,9 @@ def _wire_latencies(stamps, seen) -> np.ndarray:
 
 
 def _latencies(stamps, seen) -> np.ndarray:
-    t, host = stamps.t[:stamps.n], stamps.host[:stamps.n]
-    offset_ns = time.time_ns() - time.monotonic_ns()  # monotonic -> epoch (same machine)
-    lat = []
-    for t_state, page_ms in seen[1:]:  # the first one predates the observer
-        k = int(np.searchsorted(t, t_state + 1e-9, side="right")) - 1
-        if k < 0:
-            continue
-        lat.append((page_ms * 1e6 - (host[k] + offset_ns)) * 1e-6)
-    return np.asarray(lat)
+    """As ``_wire_latencies`` for the page's stamps (epoch ms, same machine's clock)."""
+    offset_ns = time.time_ns() - time.monotonic_ns()  # epoch -> monotonic
+    return _wire_latencies(stamps, [(t_state, page_ms * 1e6 - offset_ns) for t_state, page_ms in seen])
 
 
 def _rss_run(seconds: float, every_s: float, page=None) -> list[tuple[float, float, int]]:
@@ -234,7 +227,7 @@ def _rss_run(seconds: float, every_s: float, page=None) -> list[tuple[float, flo
         nxt = t0
         while True:
             now = time.monotonic() - t0
-            rows.append((now, _rss_mb(), pipe.stats.samples))
+            rows.append((now, rss_mb(), pipe.stats.samples))
             print(f"{now:7.0f} {rows[-1][1]:9.1f} {pipe.stats.samples:10d} {pipe.stats.epochs:8d}", flush=True)
             if now >= seconds or not pipe.running:
                 break
