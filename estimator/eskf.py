@@ -2,10 +2,11 @@
 
 Why not filterpy's ``KalmanFilter`` directly: the calibrator needs (1) Schmidt "consider" states (the
 scale factors are carried with their uncertainty but not corrected until the biases have settled),
-which needs the gain rows zeroed inside the Joseph update; (2) stochastic cloning and heading re-anchoring,
+which needs the gain rows zeroed (done exactly, without the costlier Joseph product); (2) stochastic cloning and heading re-anchoring,
 which edit P directly; (3) measurement sets of varying size per epoch. filterpy's update always forms
 its own gain, imports ~1 s of scipy.stats, and silently broadcasts 1-D ``z`` (ecosystem.md). This core
-implements the same Joseph-form update (checked against filterpy in the tests) in ~60 lines.
+implements the same update (checked against filterpy, and the consider case against the Joseph form
+with the consider rows of the gain zeroed, in the tests) in ~60 lines.
 """
 
 from __future__ import annotations
@@ -32,7 +33,6 @@ class ErrorStateFilter:
             raise ValueError(f"P0 must be {N_STATES}x{N_STATES}")
         self.P = np.array(P0, dtype=float)
         self.consider = np.zeros(N_STATES, dtype=bool)
-        self._I = np.eye(N_STATES)
 
     def propagate(self, Phi: np.ndarray, Qd: np.ndarray) -> None:
         P = Phi @ self.P @ Phi.T + Qd
@@ -49,7 +49,7 @@ class ErrorStateFilter:
         gate: bool = True,
         reason_if_ok: str = "ok",
     ) -> tuple[np.ndarray | None, UpdateRecord]:
-        """Joseph-form update. ``z`` (m,), ``H`` (m, n), ``R`` (m, m) or (m,) diagonal.
+        """Kalman update (Schmidt for consider states). ``z`` (m,), ``H`` (m, n), ``R`` (m, m) or (m,) diagonal.
 
         Returns (dx or None when rejected, record)."""
         z = np.asarray(z, dtype=float).reshape(-1)
@@ -75,18 +75,21 @@ class ErrorStateFilter:
         if gate and not (nis <= limit):
             return None, UpdateRecord(t_s, name, tuple(z.tolist()), S_diag, nis, m, R_diag, False,
                                       f"gate: NIS {nis:.1f} > {limit:.1f}")
-        if self.consider.any() and (self.P[self.consider, self.consider] > 0).any():
-            # Schmidt consider states: carried with their uncertainty, not corrected -> Joseph form
-            K = PHt @ Sinv
-            K[self.consider, :] = 0.0
-            dx = K @ z
-            A = self._I - K @ H
-            Rm = np.diag(R) if R.ndim == 1 else R
-            P = A @ self.P @ A.T + K @ Rm @ K.T
-            self.P = 0.5 * (P + P.T)
+        K = PHt @ Sinv
+        dx = K @ z
+        ci = np.flatnonzero(self.consider)
+        if ci.size and self.P[ci, ci].any():
+            # Schmidt consider states: carried with their uncertainty, never corrected (K_c = 0).
+            # With the estimated states' gain optimal, the Joseph form for that gain reduces to the
+            # optimal update with the consider-consider block left as it was: P_aa and P_ac get the
+            # optimal correction, P_cc keeps its prior (exact; a 32x32 Joseph product costs 3x more)
+            dx[ci] = 0.0
+            block = np.ix_(ci, ci)
+            Pcc = self.P[block]
+            self.P = self.P - K @ PHt.T
+            self.P[block] = Pcc
         else:
-            dx = PHt @ Sz
-            self.P = self.P - (PHt @ Sinv) @ PHt.T  # optimal gain: P - K S K^T (symmetrised per epoch)
+            self.P = self.P - K @ PHt.T  # optimal gain: P - K S K^T (symmetrised per epoch)
         return dx, UpdateRecord(t_s, name, tuple(z.tolist()), S_diag, nis, m, R_diag, True, reason_if_ok)
 
     # --- structural edits -------------------------------------------------------------------

@@ -93,6 +93,26 @@ def test_consider_states_are_not_corrected_but_keep_uncertainty():
     assert kf.P[SL.gyro_scale.start, SL.gyro_scale.start] == pytest.approx(1.0)
 
 
+def test_consider_update_equals_the_joseph_form_with_the_consider_gain_rows_zeroed():
+    rng = np.random.default_rng(5)
+    A = rng.normal(size=(N_STATES, N_STATES))
+    P0 = A @ A.T + N_STATES * np.eye(N_STATES)
+    H = rng.normal(size=(3, N_STATES))
+    R = np.array([0.5, 0.7, 0.9])
+    z = rng.normal(size=3)
+    kf = ErrorStateFilter(P0)
+    kf.consider[SL.gyro_scale] = True
+    kf.consider[SL.mag_hard_iron] = True
+    dx, _ = kf.update(0.0, "t", z, H, R, gate=False)
+    S = H @ P0 @ H.T + np.diag(R)
+    K = P0 @ H.T @ np.linalg.inv(S)
+    K[kf.consider, :] = 0.0
+    A_ = np.eye(N_STATES) - K @ H
+    P_joseph = A_ @ P0 @ A_.T + K @ np.diag(R) @ K.T
+    assert np.allclose(dx, K @ z, rtol=1e-9, atol=1e-12)
+    assert np.allclose(kf.P, P_joseph, rtol=1e-9, atol=1e-9)
+
+
 def test_gate_rejects_outliers_with_a_reason():
     kf = ErrorStateFilter(np.eye(N_STATES) * 1e-4)
     H = np.zeros((3, N_STATES))
