@@ -240,7 +240,8 @@ class ViewModel:
                          f"{' + '.join(self.active) or 'none'}")
             lines.append(f"**bias** (deg/s{', injected part removed' if any(inject_dps) else ''}) " + "  ".join(
                 f"{ax} {b[i]:+.3f} ± {sg[i]:.3f}{' ✓' if s.published[i] else ''}" for i, ax in enumerate("xyz")))
-            lines.append("**scale** " + "  ".join(f"{v:+.4f}" for v in s.gyro_scale))
+            lines.append("**scale** (%) " + "  ".join(
+                f"{ax} {100 * v:+.2f} ± {100 * e:.2f}" for ax, v, e in zip("xyz", s.gyro_scale, s.gyro_scale_sigma)))
             ref = self.reference
             if ref is not None:
                 rb = np.asarray(ref["bias_rad_s"]) / DEG

@@ -39,6 +39,7 @@ from .types import CalibrationState, UpdateRecord
 __all__ = ["CalibratorConfig", "Calibrator", "run_calibrator"]
 
 NAN3 = (math.nan, math.nan, math.nan)
+_SCALE_MODES = ("off", "consider", "learn")
 
 
 @dataclass(frozen=True)
@@ -52,11 +53,19 @@ class CalibratorConfig:
     use_mag: bool = True
     use_stride: bool = True                  # beyond the paper: stride displacement constraint
     use_zero_rate: bool = True               # beyond the paper: zero-rate update when lying still
-    learn_scale_factors: bool = False
+    # scale-factor errors: "off" (not modelled), "consider" (Schmidt: carried in the covariance, so
+    # the bias sigma accounts for them, never corrected) or "learn" (consider until the bias sigma is
+    # below scale_learning_bias_sigma_dps, estimated from then on). The gyro's are considered: left
+    # out, a 0.5 % error at the 100-300 deg/s of a dangling arm made the bias sigma over-optimistic
+    # (3-sigma coverage 0.62 on a simulated walk); learnt, they wander on real walks (Nexus 5:
+    # learnt -0.3..+0.8 % against -0.1/-0.4/+0.1 % fitted from its static poses). The accelerometer's
+    # made no measurable difference and cost time.
+    gyro_scale: str = "consider"
+    accel_scale: str = "off"
     # priors (1 sigma)
     gyro_bias_sigma0_dps: float = 6.0        # biases of up to 10 deg/s are learnt without retuning
     accel_bias_sigma0_m_s2: float = 0.2
-    gyro_scale_sigma0: float = 0.01          # ~1 % prior (see issue #2 notes)
+    gyro_scale_sigma0: float = 0.005         # factory-trimmed consumer MEMS (Nexus 5: |s| <= 0.4 %)
     accel_scale_sigma0: float = 0.01
     att_sigma0_deg: float = 5.0
     vel_sigma0_m_s: float = 1.0
@@ -115,6 +124,11 @@ class Calibrator:
         self.cfg = cfg = config or CalibratorConfig()
         if cfg.accel_coupling not in ("tight", "loose"):
             raise ValueError("accel_coupling must be 'tight' or 'loose'")
+        for name in ("gyro_scale", "accel_scale"):
+            if getattr(cfg, name) not in _SCALE_MODES:
+                raise ValueError(f"{name} must be one of {', '.join(_SCALE_MODES)}")
+        self._gyro_scale_on = cfg.gyro_scale != "off"
+        self._accel_scale_on = cfg.accel_scale != "off"
         lat = cfg.latitude_deg * DEG
         self.g = normal_gravity_m_s2(lat)
         self.w_ie_n = np.array(earth_rate_n_rad_s(lat))
@@ -231,8 +245,8 @@ class Calibrator:
             bg_sig = np.array(cfg.prior_gyro_bias_sigma_rad_s or [bg_sig] * 3, float)
         setd(SL.gyro_bias, bg_sig)
         setd(SL.accel_bias, cfg.accel_bias_sigma0_m_s2)
-        setd(SL.gyro_scale, cfg.gyro_scale_sigma0 if cfg.learn_scale_factors else 0.0)
-        setd(SL.accel_scale, cfg.accel_scale_sigma0 if cfg.learn_scale_factors else 0.0)
+        setd(SL.gyro_scale, cfg.gyro_scale_sigma0 if self._gyro_scale_on else 0.0)
+        setd(SL.accel_scale, cfg.accel_scale_sigma0 if self._accel_scale_on else 0.0)
         setd(SL.v_walk, [1.5, 1.5, 0.0])  # vertical held at zero: walking on a level floor
         self.kf = ErrorStateFilter(P0)
         self.kf.clone(SL.r_clone, SL.pos)
@@ -264,6 +278,7 @@ class Calibrator:
         self._ep_acc = None
         self._pending_mag = None
         self._last_motion = None
+        self._sigma_out = None
         self._initialized = True
 
     # ------------------------------------------------------------------ one epoch
@@ -419,29 +434,31 @@ class Calibrator:
 
         # ---- evaluation and publishing ------------------------------------------------------
         bg_sig = self.kf.sigma(SL.gyro_bias)
-        if cfg.learn_scale_factors and not self._scale_learning:
-            if float(bg_sig.max()) < cfg.scale_learning_bias_sigma_dps * DEG:
-                self._scale_learning = True
+        if not self._scale_learning and float(bg_sig.max()) < cfg.scale_learning_bias_sigma_dps * DEG:
+            self._scale_learning = True
+            if cfg.gyro_scale == "learn":
                 self.kf.consider[SL.gyro_scale] = False
+            if cfg.accel_scale == "learn":
                 self.kf.consider[SL.accel_scale] = False
         consistent = self._nis_ema < cfg.publish_nis_max
         for ax in range(3):
             if consistent and bg_sig[ax] < cfg.publish_sigma_dps * DEG and state != "high_dynamics":
                 self._published[ax] = True
                 self._published_bias[ax] = float(self.bg[ax])
-        return self._state_out(t_end, ms, tuple(active), tuple(records), bg_sig)
+        self._sigma_out = None
+        return self._state_out(t_end, ms, tuple(active), tuple(records))
 
-    def _state_out(self, t_end, ms, active, records, bg_sig=None) -> CalibrationState:
-        if bg_sig is None:
-            bg_sig = self.kf.sigma(SL.gyro_bias)
+    def _state_out(self, t_end, ms, active, records) -> CalibrationState:
+        if self._sigma_out is None:  # P changes only in filter epochs (and gaps): cache between them
+            self._sigma_out = (tuple(self.kf.sigma(SL.gyro_bias).tolist()),
+                               tuple(self.kf.sigma(SL.gyro_scale).tolist()))
         bg = self.bg.tolist()
-        sig = bg_sig.tolist()
         return CalibrationState(
             t_s=t_end,
             gyro_bias_rad_s=(bg[0], bg[1], bg[2]),
-            gyro_bias_sigma_rad_s=(sig[0], sig[1], sig[2]),
+            gyro_bias_sigma_rad_s=self._sigma_out[0],
             gyro_scale=tuple(self.sg.tolist()),
-            gyro_scale_sigma=tuple(self.kf.sigma(SL.gyro_scale).tolist()),
+            gyro_scale_sigma=self._sigma_out[1],
             accel_bias_m_s2=tuple(self.ba.tolist()),
             q_nb=tuple(self.q_nb),
             pos_n_m=tuple(self.r_n),
@@ -474,10 +491,10 @@ class Calibrator:
         last_t = self._last_t
         nominal = self._nominal_dt
         max_dt = 5.0 * nominal
-        scale = self.cfg.learn_scale_factors
+        scale_g, scale_a = self._gyro_scale_on, self._accel_scale_on
         C0 = C1 = C2 = C3 = C4 = C5 = C6 = C7 = C8 = 0.0  # integral of C_nb dt (locals: faster than a list)
-        Cw = [0.0] * 9
-        Cf = [0.0] * 9
+        W0 = W1 = W2 = W3 = W4 = W5 = W6 = W7 = W8 = 0.0  # integral of C_nb diag(omega) dt
+        F0 = F1 = F2 = F3 = F4 = F5 = F6 = F7 = F8 = 0.0  # integral of C_nb diag(f) dt
         fn0 = fn1 = fn2 = 0.0
         T = 0.0
         yaw = 0.0
@@ -525,15 +542,15 @@ class Calibrator:
             C0 += c00 * dt; C1 += c01 * dt; C2 += c02 * dt
             C3 += c10 * dt; C4 += c11 * dt; C5 += c12 * dt
             C6 += c20 * dt; C7 += c21 * dt; C8 += c22 * dt
-            if scale:  # integrals of C diag(omega) and C diag(f): only while scale factors are learnt
-                gxd, gyd, gzd = row[1] * dt, row[2] * dt, row[3] * dt
-                Cw[0] += c00 * gxd; Cw[1] += c01 * gyd; Cw[2] += c02 * gzd
-                Cw[3] += c10 * gxd; Cw[4] += c11 * gyd; Cw[5] += c12 * gzd
-                Cw[6] += c20 * gxd; Cw[7] += c21 * gyd; Cw[8] += c22 * gzd
-                axd, ayd, azd = row[4] * dt, row[5] * dt, row[6] * dt
-                Cf[0] += c00 * axd; Cf[1] += c01 * ayd; Cf[2] += c02 * azd
-                Cf[3] += c10 * axd; Cf[4] += c11 * ayd; Cf[5] += c12 * azd
-                Cf[6] += c20 * axd; Cf[7] += c21 * ayd; Cf[8] += c22 * azd
+            if scale_g:  # integrals of C diag(omega) and C diag(f): only where scale factors are modelled
+                W0 += c00 * rx; W1 += c01 * ry; W2 += c02 * rz
+                W3 += c10 * rx; W4 += c11 * ry; W5 += c12 * rz
+                W6 += c20 * rx; W7 += c21 * ry; W8 += c22 * rz
+            if scale_a:
+                axd, ayd, azd = ax * dt, ay * dt, az * dt
+                F0 += c00 * axd; F1 += c01 * ayd; F2 += c02 * azd
+                F3 += c10 * axd; F4 += c11 * ayd; F5 += c12 * azd
+                F6 += c20 * axd; F7 += c21 * ayd; F8 += c22 * azd
             fn0 += fN * dt; fn1 += fE * dt; fn2 += fD * dt
             yaw += (c20 * gx + c21 * gy + c22 * gz) * dt
             T += dt
@@ -555,12 +572,14 @@ class Calibrator:
         self._v_sum += (vN, vE, vD)
         self._v_sq += (vN * vN, vE * vE, vD * vD)
         self._v_n += 1
-        ep = _Epoch(T, np.array(((C0, C1, C2), (C3, C4, C5), (C6, C7, C8))), np.array(Cw).reshape(3, 3),
-                    np.array(Cf).reshape(3, 3), np.array((fn0, fn1, fn2)), yaw)
+        ep = _Epoch(T, np.array(((C0, C1, C2), (C3, C4, C5), (C6, C7, C8))),
+                    np.array(((W0, W1, W2), (W3, W4, W5), (W6, W7, W8))),
+                    np.array(((F0, F1, F2), (F3, F4, F5), (F6, F7, F8))), np.array((fn0, fn1, fn2)), yaw)
         return ep, mag_sample, q_at_mag
 
     def _gap(self, dt: float) -> None:
         """A gap in the data: the motion during it is unknown, so inflate attitude and velocity."""
+        self._sigma_out = None
         P = self.kf.P
         idx = np.arange(SL.att.start, SL.att.stop)
         P[idx, idx] += (0.5 * dt) ** 2  # up to ~30 deg/s of unseen rotation
@@ -590,10 +609,11 @@ class Calibrator:
         Phi[r, v] = self._I3 * T
         Phi[r, a] = -0.5 * Fn * T
         Phi[r, ba] = -0.5 * ep.C * T
-        if cfg.learn_scale_factors:
+        if self._gyro_scale_on:
             Phi[a, sg] = -ep.Cw
-            Phi[v, sa] = -ep.Cf
             Phi[v, sg] = 0.5 * Fn @ ep.Cw
+        if self._accel_scale_on:
+            Phi[v, sa] = -ep.Cf
         d = self._gm_idx
         Phi[d, d] = np.repeat([math.exp(-T / cfg.gyro_bias_tau_s), math.exp(-T / cfg.accel_bias_tau_s),
                                math.exp(-T / cfg.scale_tau_s), math.exp(-T / cfg.scale_tau_s)], 3)

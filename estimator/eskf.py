@@ -33,6 +33,8 @@ class ErrorStateFilter:
             raise ValueError(f"P0 must be {N_STATES}x{N_STATES}")
         self.P = np.array(P0, dtype=float)
         self.consider = np.zeros(N_STATES, dtype=bool)
+        self._consider_key = b""
+        self._consider_idx = (np.zeros(0, dtype=int), ())
 
     def propagate(self, Phi: np.ndarray, Qd: np.ndarray) -> None:
         P = Phi @ self.P @ Phi.T + Qd
@@ -65,7 +67,12 @@ class ErrorStateFilter:
             R_diag = tuple(np.diag(R).tolist())
         S_diag = tuple(np.diag(S).tolist())
         try:
-            Sinv = np.linalg.inv(S)
+            if m == 1:  # the heading update: a scalar
+                if not S[0, 0] > 0.0:
+                    raise np.linalg.LinAlgError
+                Sinv = 1.0 / S
+            else:
+                Sinv = np.linalg.inv(S)
         except np.linalg.LinAlgError:
             return None, UpdateRecord(t_s, name, tuple(z.tolist()), S_diag, math.inf, m, R_diag, False,
                                       "singular innovation covariance")
@@ -77,14 +84,18 @@ class ErrorStateFilter:
                                       f"gate: NIS {nis:.1f} > {limit:.1f}")
         K = PHt @ Sinv
         dx = K @ z
-        ci = np.flatnonzero(self.consider)
+        key = self.consider.tobytes()
+        if key != self._consider_key:
+            self._consider_key = key
+            ci = np.flatnonzero(self.consider)
+            self._consider_idx = ci, np.ix_(ci, ci)
+        ci, block = self._consider_idx
         if ci.size and self.P[ci, ci].any():
             # Schmidt consider states: carried with their uncertainty, never corrected (K_c = 0).
             # With the estimated states' gain optimal, the Joseph form for that gain reduces to the
             # optimal update with the consider-consider block left as it was: P_aa and P_ac get the
             # optimal correction, P_cc keeps its prior (exact; a 32x32 Joseph product costs 3x more)
             dx[ci] = 0.0
-            block = np.ix_(ci, ci)
             Pcc = self.P[block]
             self.P = self.P - K @ PHt.T
             self.P[block] = Pcc
