@@ -91,6 +91,9 @@ class CalibratorConfig:
     mag_sigma_uT: float = 3.0
     mag_min_arc_spread: float = 0.12        # heading diversity needed before the hard-iron fit
     mag_mode: str = "heading"               # "vector" (3-D field) or "heading" (east component only)
+    mag_persist_alpha: float = 0.3          # EMA weight of the normalised heading innovation (~1 s)
+    mag_persist_max: float = 1.3            # |EMA| above this (3 sigma of a white sequence): disturbed
+    mag_persist_max_s: float = 3.0          # longer than this it is the filter's heading, not the field
     # evaluation before publishing
     publish_sigma_dps: float = 0.05
     publish_nis_max: float = 3.0
@@ -274,6 +277,8 @@ class Calibrator:
         self._t0 = float(t[0])
         self._yaw_rate_ema = 0.0
         self._mag_ok_ema = 1.0
+        self._mag_nu_ema = 0.0
+        self._mag_persist_t0 = None
         self.n_mag_resets = 0
         self._ep_acc = None
         self._pending_mag = None
@@ -703,6 +708,8 @@ class Calibrator:
         self.kf.consider[SL.mag_field] = False
         self.mag_ready = True
         self._mag_ok_ema = 1.0
+        self._mag_nu_ema = 0.0
+        self._mag_persist_t0 = None
 
     def _drop_mag(self, t_s: float, records: list) -> None:
         records.append(UpdateRecord(t_s, "mag", (), (), math.nan, 0, (), False,
@@ -755,6 +762,25 @@ class Calibrator:
             # keep only the component that a heading error creates: east in the nav frame
             zn = C_nb @ z
             Hn = C_nb @ H
+            # persistence: a white innovation sequence has a zero-mean EMA of z / sqrt(S) with
+            # variance a / (2 - a); a field rotated horizontally by a local disturbance keeps norm
+            # and dip but gives same-signed innovations for as long as the walker is near it
+            h = Hn[1]
+            S = float(h @ self.kf.P @ h) + sig**2
+            a = cfg.mag_persist_alpha
+            self._mag_nu_ema += a * (float(zn[1]) / math.sqrt(S) - self._mag_nu_ema)
+            # a disturbance beside the path is walked past in a few seconds; an offset that stays
+            # longer is the filter's own heading error, which the updates must be allowed to correct
+            if not (a > 0 and abs(self._mag_nu_ema) > cfg.mag_persist_max):
+                self._mag_persist_t0 = None
+            elif self._mag_persist_t0 is None:
+                self._mag_persist_t0 = t_s
+            if self._mag_persist_t0 is not None and t_s - self._mag_persist_t0 <= cfg.mag_persist_max_s:
+                records.append(UpdateRecord(t_s, "mag", (float(zn[1]),), (S,), float(zn[1]) ** 2 / S, 1,
+                                            (sig**2,), False,
+                                            f"mag disturbed: persistent heading innovation "
+                                            f"(EMA {self._mag_nu_ema:+.2f} sigma)"))
+                return False
             return apply("mag", zn[1:2], Hn[1:2], np.array([sig**2]))
         return apply("mag", z, H, np.full(3, sig**2))
 
