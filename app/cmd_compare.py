@@ -130,6 +130,8 @@ def add_arguments(p) -> None:
     p.add_argument("--inject-gyro-bias-dps", metavar="X,Y,Z", type=dps_triplet,
                    help="add this bias (deg/s) to the raw gyro of every method (and to the reference)")
     p.add_argument("--accel-coupling", choices=("tight", "loose"), default="tight")
+    p.add_argument("--gyro-scale", choices=("off", "consider", "learn"), default="consider",
+                   help="gyro scale factors: not modelled, carried in the uncertainty (default), or estimated")
     add_latitude_argument(p)
     p.add_argument("--no-mag", action="store_true", help="gyrocal ignores the magnetometer")
     p.add_argument("--no-progress", action="store_true", help="(accepted for symmetry; compare shows none)")

@@ -47,6 +47,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="add this bias (deg/s) to the raw gyro before calibrating")
     p.add_argument("--report", metavar="OUT.json", help="write a JSON summary")
     p.add_argument("--accel-coupling", choices=("tight", "loose"), default="tight")
+    p.add_argument("--gyro-scale", choices=("off", "consider", "learn"), default="consider",
+                   help="gyro scale factors: not modelled, carried in the uncertainty (default), or estimated")
     p.add_argument("--no-mag", action="store_true", help="ignore the magnetometer")
     add_latitude_argument(p)
     p.add_argument("--no-progress", action="store_true")
@@ -74,6 +76,7 @@ def config_from_args(args):
     from estimator.calibrator import CalibratorConfig
 
     return CalibratorConfig(accel_coupling=args.accel_coupling, use_mag=not args.no_mag,
+                            gyro_scale=getattr(args, "gyro_scale", "consider"),
                             latitude_deg=float(getattr(args, "latitude", 45.0)))
 
 

@@ -55,6 +55,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-plots", action="store_true", help="report without the PNG plots")
     p.add_argument("--jobs", type=int, default=1, metavar="N", help="parallel processes for a folder")
     p.add_argument("--accel-coupling", choices=("tight", "loose"), default="tight")
+    p.add_argument("--gyro-scale", choices=("off", "consider", "learn"), default="consider",
+                   help="gyro scale factors: not modelled, carried in the uncertainty (default), or estimated")
     p.add_argument("--no-mag", action="store_true")
     add_latitude_argument(p)
     p.add_argument("--no-progress", action="store_true")
@@ -126,7 +128,7 @@ def _default_report_dir(path: str) -> Path:
 def validate_one(path: str, opts: dict) -> dict:
     """Validate one recording; returns its figures (deg/s) and writes its report folder if asked.
 
-    ``opts``: span, file_ref, inject, band, accel_coupling, no_mag, report_dir (None: no report),
+    ``opts``: span, file_ref, inject, band, accel_coupling, gyro_scale, no_mag, report_dir (None: no report),
     plots, progress. Top-level and picklable, for the process pool.
     """
     from .io import describe
@@ -136,6 +138,7 @@ def validate_one(path: str, opts: dict) -> dict:
                                                          file_ref=opts.get("file_ref"))
     cfg = config_from_args(argparse.Namespace(accel_coupling=opts.get("accel_coupling", "tight"),
                                               no_mag=opts.get("no_mag", False),
+                                              gyro_scale=opts.get("gyro_scale", "consider"),
                                               latitude=opts.get("latitude", 45.0)))
     res = replay_recording(rec, inject_gyro_bias_dps=opts.get("inject"), config=cfg,
                            progress=opts.get("progress", False))
@@ -291,7 +294,8 @@ def run(args) -> int:
         raise GyrocalError("give either --reference or --reference-file, not both")
     file_ref = reference_from_files(args.reference_file) if args.reference_file else None
     opts = {"span": args.reference, "file_ref": file_ref, "inject": args.inject_gyro_bias_dps,
-            "band": args.band_dps, "accel_coupling": args.accel_coupling, "no_mag": args.no_mag, "latitude": args.latitude,
+            "band": args.band_dps, "accel_coupling": args.accel_coupling, "gyro_scale": args.gyro_scale,
+            "no_mag": args.no_mag, "latitude": args.latitude,
             "plots": not args.no_plots, "progress": None if not args.no_progress else False}
     if is_batch_folder(args.input):
         opts["progress"] = False

@@ -40,6 +40,23 @@ def test_replay_writes_the_estimates_contract_and_is_deterministic(walk_csv, tmp
     assert np.all(np.abs(bias[-1] - truth) < math.radians(0.1))  # rad/s, the sign convention
 
 
+def test_replay_gyro_scale_option_reaches_the_filter(walk_csv, tmp_path):
+    import json
+
+    path, _ = walk_csv
+    reports = {}
+    for mode in ("consider", "learn", "off"):
+        out = tmp_path / f"{mode}.json"
+        assert main(["replay", str(path), "--gyro-scale", mode, "--report", str(out), "--no-progress"]) == 0
+        reports[mode] = json.loads(out.read_text())
+    assert reports["consider"]["gyro_scale"] == [0.0, 0.0, 0.0]  # carried, never corrected
+    assert reports["off"]["gyro_scale"] == [0.0, 0.0, 0.0]
+    assert any(v != 0.0 for v in reports["learn"]["gyro_scale"])  # estimated once the bias settled
+    with pytest.raises(SystemExit) as err:  # argparse: usage line and exit status 2
+        main(["replay", str(path), "--gyro-scale", "bogus", "--no-progress"])
+    assert err.value.code == 2
+
+
 def write_rows(path, header, rows, meta=()):
     with open(path, "w") as f:
         for m in meta:
