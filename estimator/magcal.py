@@ -20,7 +20,9 @@ and the correlation it implies (``h`` along down and ``B_down`` move together), 
 vertical uncertain and refines it if the walk tilts later. The sensitivity of the whole ``h`` to the
 assumed ``B_down`` enters its covariance, so a fit whose horizontal part leans on the prior (a short arc)
 fails the horizontal-sigma check and waits for more data. Every fit must also give a plausible Earth
-field strength (``field_range_uT``). The fit is accepted only when the horizontal part of ``h`` is
+field strength (``field_range_uT``). A local disturbance walked past while the pairs were collected is
+an outlier of both invariants: pairs beyond 3 robust sigma (median absolute deviation, at least 2 uT)
+are dropped and the fit repeated (up to three rounds). The fit is accepted only when the horizontal part of ``h`` is
 determined to ~1 uT and the residuals look like an undisturbed field. Afterwards ``h`` is a filter state
 refined by every magnetometer update.
 """
@@ -88,42 +90,31 @@ class HardIronCollector:
         m, d, t = self.m[:n], self.d[:n], self.t[:n]
         if t.max() - t.min() < self.min_span_s:
             return None
-        scale = 2.0 * float(np.mean(np.linalg.norm(m - m.mean(axis=0), axis=1)) + 1e-6)
-        # rows: sphere (scaled to uT) then dip; unknowns [h(3), c, B_down]
-        A1 = np.hstack([2.0 * m, np.ones((n, 1)), np.zeros((n, 1))]) / scale
-        y1 = np.einsum("ij,ij->i", m, m) / scale
-        A2 = np.hstack([d, np.zeros((n, 1)), np.ones((n, 1))])
-        y2 = np.einsum("ij,ij->i", m, d)
-        A = np.vstack([A1, A2])
-        y = np.concatenate([y1, y2])
-        # weak prior on h around the mean raw field (keeps the unobservable direction bounded)
-        reg = np.zeros((3, 5))
-        reg[:, :3] = np.eye(3) / self.prior_sigma
-        A = np.vstack([A, reg])
-        y = np.concatenate([y, m.mean(axis=0) / self.prior_sigma])
         d_mean = d.mean(axis=0)
         d_mean /= np.linalg.norm(d_mean) + 1e-12
         # tilt diversity: RMS angle of the down direction about its mean
         tilt_spread = float(np.sqrt(np.mean(np.sum((d - d_mean) ** 2, axis=1))))
         fixed_down = tilt_spread < self.min_tilt_spread
-        try:
-            if fixed_down:  # B_down from the dipole model: move its column to the right-hand side
-                a4 = A[:, 4]
-                y = y - a4 * self.field_down_prior
-                A = A[:, :4]
-            N = A.T @ A
-            x = np.linalg.solve(N, A.T @ y)
-        except np.linalg.LinAlgError:
-            return None
-        if fixed_down:
-            dh_dBd = -np.linalg.solve(N, A.T @ a4)[:3]  # how h moves with the assumed B_down
-            x = np.append(x, self.field_down_prior)
+        # a local disturbance passed while collecting is an outlier of the sphere and dip: fit, drop
+        # the pairs whose residual is beyond 3 robust sigma (at least 2 uT), fit again
+        keep = np.ones(n, dtype=bool)
+        for rnd in range(3):
+            sol = self._solve(m[keep], d[keep], fixed_down)
+            if sol is None:
+                return None
+            x, N, dh_dBd = sol
+            res = m - x[:3]
+            B = np.linalg.norm(res, axis=1)
+            B_mean = float(B[keep].mean())
+            dip_res = np.einsum("ij,ij->i", res, d) - x[4]
+            dev = np.maximum(np.abs(B - B_mean), np.abs(dip_res))
+            mad = 1.4826 * float(np.median(dev[keep]))
+            new_keep = dev <= max(3.0 * mad, 2.0)
+            if rnd == 2 or new_keep.sum() < self.min_pairs or np.array_equal(new_keep, keep):
+                break
+            keep = new_keep
         h = x[:3]
-        res = m - h
-        B = np.linalg.norm(res, axis=1)
-        B_mean = float(B.mean())
-        dip_res = np.einsum("ij,ij->i", res, d) - x[4]
-        resid = np.concatenate([B - B_mean, dip_res])
+        resid = np.concatenate([B[keep] - B_mean, dip_res[keep]])
         rms = float(np.sqrt(np.mean(resid**2)))
         sigma2 = max(rms, 1.0) ** 2
         cov = sigma2 * np.linalg.inv(N)[:3, :3]
@@ -140,9 +131,40 @@ class HardIronCollector:
             return None
         # heading diversity: the field directions must cover a wide arc (>~200 deg of turning),
         # otherwise the centre of a short arc is guesswork even when the residuals are small
-        u = res / B[:, None]
+        u = res[keep] / B[keep, None]
         lam = np.sort(np.linalg.eigvalsh(np.cov(u.T)))[::-1]
         cos2_dip = max(0.05, 1.0 - (x[4] / B_mean) ** 2)
         if lam[1] < self.min_arc_spread * cos2_dip:
             return None
-        return HardIronFit(h, cov, B_mean, float(x[4]), rms, n, down_sigma, cov_hd)
+        return HardIronFit(h, cov, B_mean, float(x[4]), rms, int(keep.sum()), down_sigma, cov_hd)
+
+    def _solve(self, m: np.ndarray, d: np.ndarray, fixed_down: bool):
+        """Linear least squares of the sphere and dip rows: (x = [h, c, B_down], N, dh/dB_down)."""
+        n = m.shape[0]
+        scale = 2.0 * float(np.mean(np.linalg.norm(m - m.mean(axis=0), axis=1)) + 1e-6)
+        # rows: sphere (scaled to uT) then dip; unknowns [h(3), c, B_down]
+        A1 = np.hstack([2.0 * m, np.ones((n, 1)), np.zeros((n, 1))]) / scale
+        y1 = np.einsum("ij,ij->i", m, m) / scale
+        A2 = np.hstack([d, np.zeros((n, 1)), np.ones((n, 1))])
+        y2 = np.einsum("ij,ij->i", m, d)
+        A = np.vstack([A1, A2])
+        y = np.concatenate([y1, y2])
+        # weak prior on h around the mean raw field (keeps the unobservable direction bounded)
+        reg = np.zeros((3, 5))
+        reg[:, :3] = np.eye(3) / self.prior_sigma
+        A = np.vstack([A, reg])
+        y = np.concatenate([y, m.mean(axis=0) / self.prior_sigma])
+        try:
+            if fixed_down:  # B_down from the dipole model: move its column to the right-hand side
+                a4 = A[:, 4]
+                y = y - a4 * self.field_down_prior
+                A = A[:, :4]
+            N = A.T @ A
+            x = np.linalg.solve(N, A.T @ y)
+        except np.linalg.LinAlgError:
+            return None
+        dh_dBd = None
+        if fixed_down:
+            dh_dBd = -np.linalg.solve(N, A.T @ a4)[:3]  # how h moves with the assumed B_down
+            x = np.append(x, self.field_down_prior)
+        return x, N, dh_dBd

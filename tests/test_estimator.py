@@ -369,6 +369,34 @@ def test_hard_iron_fit_of_a_phone_held_flat_keeps_a_plausible_field_and_an_hones
     assert abs(err_z) < 10.0 and sig_z > 5.0 and abs(err_z) < 3.0 * sig_z  # uncertain, and says so
 
 
+def test_hard_iron_fit_leaves_out_a_disturbance_passed_while_collecting():
+    from estimator.magcal import HardIronCollector
+
+    def rz(a):
+        return np.array([[math.cos(a), -math.sin(a), 0.0], [math.sin(a), math.cos(a), 0.0], [0.0, 0.0, 1.0]])
+
+    def rx(a):
+        return np.array([[1.0, 0.0, 0.0], [0.0, math.cos(a), -math.sin(a)], [0.0, math.sin(a), math.cos(a)]])
+
+    h = np.array([-35.0, 52.0, -6.0])
+    m_n = np.array([28.0, 0.0, 43.0])
+    fits = {}
+    for amp_uT in (0.0, 20.0):
+        col = HardIronCollector(min_arc_spread=0.12)
+        rng = np.random.default_rng(5)
+        for k in range(300):  # a walker turning through 200 deg, the arm swinging the device
+            C_nb = rz(math.radians(200.0) * k / 300) @ rx(0.6 * math.sin(2 * math.pi * k / 3.7)) @ rx(-1.2)
+            # walked past a steel cabinet: the field turned sideways for ~5 s
+            d_n = amp_uT * np.array([0.0, 1.0, -1 / 3]) * math.exp(-0.5 * ((k - 112) / 5.0) ** 2)
+            col.add(0.3 * k, C_nb.T @ (m_n + d_n) + h + rng.normal(0.0, 0.5, 3), C_nb[2, :])
+        fits[amp_uT] = col.fit()
+    clean, disturbed = fits[0.0], fits[20.0]
+    assert clean is not None and disturbed is not None and clean.n == 300
+    assert disturbed.n < 295  # the disturbed pairs are left out ...
+    # ... so the fit is the clean one (0.04 uT; a plain least-squares fit moved by 0.23 uT)
+    assert np.all(np.abs(disturbed.hard_iron_uT - clean.hard_iron_uT) < 0.1)
+
+
 def test_hard_iron_fit_with_attitude_diversity_fits_the_dip_from_the_data():
     from estimator.magcal import HardIronCollector
     from estimator.rotation import quat_from_rotvec, quat_to_dcm
