@@ -60,15 +60,19 @@ def test_static_mechanization_drift_follows_the_bias():
     assert abs(cal.v_n[2]) < 0.01
 
 
-def test_joseph_update_matches_filterpy():
-    from filterpy.kalman import KalmanFilter
-
-    rng = np.random.default_rng(3)
+def _random_update_problem(seed):
+    """A random SPD covariance and a 3-D measurement (H, R diagonal, z)."""
+    rng = np.random.default_rng(seed)
     A = rng.normal(size=(N_STATES, N_STATES))
     P0 = A @ A.T + N_STATES * np.eye(N_STATES)
-    H = rng.normal(size=(3, N_STATES))
-    R = np.diag([0.5, 0.7, 0.9])
-    z = rng.normal(size=3)
+    return P0, rng.normal(size=(3, N_STATES)), np.array([0.5, 0.7, 0.9]), rng.normal(size=3)
+
+
+def test_update_matches_filterpy():
+    from filterpy.kalman import KalmanFilter
+
+    P0, H, R, z = _random_update_problem(3)
+    R = np.diag(R)
     ours = ErrorStateFilter(P0)
     ours.consider[:] = False
     dx, rec = ours.update(0.0, "test", z, H, R, gate=False)
@@ -94,12 +98,7 @@ def test_consider_states_are_not_corrected_but_keep_uncertainty():
 
 
 def test_consider_update_equals_the_joseph_form_with_the_consider_gain_rows_zeroed():
-    rng = np.random.default_rng(5)
-    A = rng.normal(size=(N_STATES, N_STATES))
-    P0 = A @ A.T + N_STATES * np.eye(N_STATES)
-    H = rng.normal(size=(3, N_STATES))
-    R = np.array([0.5, 0.7, 0.9])
-    z = rng.normal(size=3)
+    P0, H, R, z = _random_update_problem(5)
     kf = ErrorStateFilter(P0)
     kf.consider[SL.gyro_scale] = True
     kf.consider[SL.mag_hard_iron] = True
