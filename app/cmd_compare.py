@@ -21,7 +21,7 @@ from drivers.errors import GyrocalError
 from estimator.scoring import score_estimates
 
 from .baselines import BASELINES, baseline_available, hold_onto
-from .cmd_replay import add_latitude_argument, config_from_args, dps_triplet, load_input
+from .cmd_replay import add_calibrator_arguments, config_from_args, dps_triplet, load_input
 from .replay import replay_recording
 from .report import jsonable
 
@@ -129,11 +129,7 @@ def add_arguments(p) -> None:
     p.add_argument("--band-dps", type=float, default=0.2, help="convergence band (deg/s)")
     p.add_argument("--inject-gyro-bias-dps", metavar="X,Y,Z", type=dps_triplet,
                    help="add this bias (deg/s) to the raw gyro of every method (and to the reference)")
-    p.add_argument("--accel-coupling", choices=("tight", "loose"), default="tight")
-    p.add_argument("--gyro-scale", choices=("off", "consider", "learn"), default="consider",
-                   help="gyro scale factors: not modelled, carried in the uncertainty (default), or estimated")
-    add_latitude_argument(p)
-    p.add_argument("--no-mag", action="store_true", help="gyrocal ignores the magnetometer")
+    add_calibrator_arguments(p, no_mag_help="gyrocal ignores the magnetometer")
     p.add_argument("--no-progress", action="store_true", help="(accepted for symmetry; compare shows none)")
 
 

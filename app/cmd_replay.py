@@ -40,17 +40,24 @@ def add_latitude_argument(p: argparse.ArgumentParser) -> None:
                         "for a device held flat: set it in the southern hemisphere), default 45")
 
 
+def add_calibrator_arguments(p: argparse.ArgumentParser, no_mag_help: str = "ignore the magnetometer") -> None:
+    """The calibrator's options, the same on replay, validate and compare (read by ``config_from_args``).
+    The --gyro-scale choices are ``estimator.calibrator.SCALE_MODES``, written out here so that parsing
+    the command line does not import numpy (a test checks the two agree)."""
+    p.add_argument("--accel-coupling", choices=("tight", "loose"), default="tight")
+    p.add_argument("--gyro-scale", choices=("off", "consider", "learn"), default="consider",
+                   help="gyro scale factors: not modelled, carried in the uncertainty (default), or estimated")
+    p.add_argument("--no-mag", action="store_true", help=no_mag_help)
+    add_latitude_argument(p)
+
+
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("input", help="gyrocal CSV, gyrocal MCAP recording, or a supported published format")
     p.add_argument("--estimates", metavar="OUT.csv", help="write the bias estimates (rad/s) per epoch")
     p.add_argument("--inject-gyro-bias-dps", metavar="X,Y,Z", type=dps_triplet,
                    help="add this bias (deg/s) to the raw gyro before calibrating")
     p.add_argument("--report", metavar="OUT.json", help="write a JSON summary")
-    p.add_argument("--accel-coupling", choices=("tight", "loose"), default="tight")
-    p.add_argument("--gyro-scale", choices=("off", "consider", "learn"), default="consider",
-                   help="gyro scale factors: not modelled, carried in the uncertainty (default), or estimated")
-    p.add_argument("--no-mag", action="store_true", help="ignore the magnetometer")
-    add_latitude_argument(p)
+    add_calibrator_arguments(p)
     p.add_argument("--no-progress", action="store_true")
     p.add_argument("--view", action="store_true",
                    help="show the replay in the bench view (paced by the timestamps; pause and seek there)")

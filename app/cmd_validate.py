@@ -21,7 +21,7 @@ import numpy as np
 from drivers.errors import GyrocalError
 from estimator.scoring import score_estimates
 
-from .cmd_replay import add_latitude_argument, config_from_args, dps_triplet, load_input, summary
+from .cmd_replay import add_calibrator_arguments, config_from_args, dps_triplet, load_input, summary
 from .replay import replay_recording
 
 DEG = math.pi / 180.0
@@ -54,11 +54,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-report", action="store_true", help="print the tables only, write no report folder")
     p.add_argument("--no-plots", action="store_true", help="report without the PNG plots")
     p.add_argument("--jobs", type=int, default=1, metavar="N", help="parallel processes for a folder")
-    p.add_argument("--accel-coupling", choices=("tight", "loose"), default="tight")
-    p.add_argument("--gyro-scale", choices=("off", "consider", "learn"), default="consider",
-                   help="gyro scale factors: not modelled, carried in the uncertainty (default), or estimated")
-    p.add_argument("--no-mag", action="store_true")
-    add_latitude_argument(p)
+    add_calibrator_arguments(p)
     p.add_argument("--no-progress", action="store_true")
 
 

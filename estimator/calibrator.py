@@ -36,10 +36,10 @@ from .motion import MotionDetector
 from .rotation import dcm_to_quat, quat_from_rotvec, quat_mul, quat_normalize, quat_to_dcm, skew
 from .types import CalibrationState, UpdateRecord
 
-__all__ = ["CalibratorConfig", "Calibrator", "run_calibrator"]
+__all__ = ["CalibratorConfig", "Calibrator", "run_calibrator", "SCALE_MODES"]
 
 NAN3 = (math.nan, math.nan, math.nan)
-_SCALE_MODES = ("off", "consider", "learn")
+SCALE_MODES = ("off", "consider", "learn")
 
 
 @dataclass(frozen=True)
@@ -128,8 +128,8 @@ class Calibrator:
         if cfg.accel_coupling not in ("tight", "loose"):
             raise ValueError("accel_coupling must be 'tight' or 'loose'")
         for name in ("gyro_scale", "accel_scale"):
-            if getattr(cfg, name) not in _SCALE_MODES:
-                raise ValueError(f"{name} must be one of {', '.join(_SCALE_MODES)}")
+            if getattr(cfg, name) not in SCALE_MODES:
+                raise ValueError(f"{name} must be one of {', '.join(SCALE_MODES)}")
         self._gyro_scale_on = cfg.gyro_scale != "off"
         self._accel_scale_on = cfg.accel_scale != "off"
         lat = cfg.latitude_deg * DEG

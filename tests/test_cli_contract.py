@@ -41,11 +41,19 @@ def test_replay_writes_the_estimates_contract_and_is_deterministic(walk_csv, tmp
 
 
 def test_replay_gyro_scale_option_reaches_the_filter(walk_csv, tmp_path):
+    import argparse
     import json
 
+    from app.cmd_replay import add_calibrator_arguments
+    from estimator.calibrator import SCALE_MODES
+
+    parser = argparse.ArgumentParser()
+    add_calibrator_arguments(parser)
+    choices = next(a.choices for a in parser._actions if a.dest == "gyro_scale")
+    assert tuple(choices) == SCALE_MODES  # the CLI offers exactly the estimator's modes
     path, _ = walk_csv
     reports = {}
-    for mode in ("consider", "learn", "off"):
+    for mode in SCALE_MODES:
         out = tmp_path / f"{mode}.json"
         assert main(["replay", str(path), "--gyro-scale", mode, "--report", str(out), "--no-progress"]) == 0
         reports[mode] = json.loads(out.read_text())
