@@ -395,11 +395,11 @@ class BenchView:
         server.initial_camera.up = (0.0, 0.0, 1.0)
         sc = server.scene
         # no shadow pass and no environment map: the page renders the scene at twice the frame rate
-        # (6.9 -> 16.8 frames/s under software WebGL), which halves the sample-to-screen latency
+        # (6.9 -> 16.9 frames/s under software WebGL), which halves the sample-to-screen latency
         sc.configure_default_lights(enabled=True, cast_shadow=False)
         sc.configure_environment_map(None)
         # the level plane as plain line segments: viser's shader grid costs half the page's frame time
-        # under software WebGL (17 -> 31 frames/s without it)
+        # under software WebGL (16.9 -> 25.8 frames/s without it, make bench)
         sc.add_line_segments("/level", _level_grid_segments(half_m=0.5, step_m=0.1), colors=(175, 175, 185),
                              thickness=1.0, thickness_units="screen")
         sc.add_arrows("/north", points=np.array([[[0.0, 0.0, 0.0], [0.3, 0.0, 0.0]]], np.float32),

@@ -2,8 +2,8 @@
 
 Why not filterpy's ``KalmanFilter`` directly: the calibrator needs (1) Schmidt "consider" states (the
 scale factors are carried with their uncertainty but not corrected until the biases have settled),
-which needs the gain rows zeroed (done exactly, without the costlier Joseph product); (2) stochastic cloning and heading re-anchoring,
-which edit P directly; (3) measurement sets of varying size per epoch. filterpy's update always forms
+which needs the gain rows zeroed (done exactly, without the costlier Joseph product); (2) stochastic
+cloning and heading re-anchoring, which edit P directly; (3) measurement sets of varying size per epoch. filterpy's update always forms
 its own gain, imports ~1 s of scipy.stats, and silently broadcasts 1-D ``z`` (ecosystem.md). This core
 implements the same update (checked against filterpy, and the consider case against the Joseph form
 with the consider rows of the gain zeroed, in the tests) in ~60 lines.
@@ -51,7 +51,8 @@ class ErrorStateFilter:
         gate: bool = True,
         reason_if_ok: str = "ok",
     ) -> tuple[np.ndarray | None, UpdateRecord]:
-        """Kalman update (Schmidt for consider states). ``z`` (m,), ``H`` (m, n), ``R`` (m, m) or (m,) diagonal.
+        """Kalman update (Schmidt for the consider states). ``z`` (m,), ``H`` (m, n), ``R`` (m, m) or (m,)
+        diagonal.
 
         Returns (dx or None when rejected, record)."""
         z = np.asarray(z, dtype=float).reshape(-1)
@@ -83,7 +84,7 @@ class ErrorStateFilter:
             return None, UpdateRecord(t_s, name, tuple(z.tolist()), S_diag, nis, m, R_diag, False,
                                       f"gate: NIS {nis:.1f} > {limit:.1f}")
         K = PHt @ Sinv
-        dx = K @ z
+        dx = PHt @ Sz
         key = self.consider.tobytes()
         if key != self._consider_key:
             self._consider_key = key

@@ -22,9 +22,9 @@ assumed ``B_down`` enters its covariance, so a fit whose horizontal part leans o
 fails the horizontal-sigma check and waits for more data. Every fit must also give a plausible Earth
 field strength (``field_range_uT``). A local disturbance walked past while the pairs were collected is
 an outlier of both invariants: pairs beyond 3 robust sigma (median absolute deviation, at least 2 uT)
-are dropped and the fit repeated (up to three rounds). The fit is accepted only when the horizontal part of ``h`` is
-determined to ~1 uT and the residuals look like an undisturbed field. Afterwards ``h`` is a filter state
-refined by every magnetometer update.
+are dropped and the fit repeated (at most three fits). The fit is accepted only when the horizontal
+part of ``h`` is determined to ~1 uT and the residuals look like an undisturbed field. Afterwards
+``h`` is a filter state refined by every magnetometer update.
 """
 
 from __future__ import annotations
