@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import os
+import threading
 import time
 import tty
 
@@ -185,6 +186,54 @@ def test_silent_port_gives_one_line_error_naming_it():
     finally:
         os.close(master)
         os.close(slave)
+
+
+def _board_answering_late(master: int, hello_flags_clear: int = 0, hello_flags_set: int = 0) -> threading.Thread:
+    """A board on ``master`` that streams one IMU batch before it answers the host's REQUEST_HELLO,
+    then one after: what a host sees that stalls between opening the port and reading."""
+    from dataclasses import replace
+
+    from firmware_bridge import codec
+    from firmware_bridge.gen_vectors import vector_messages
+
+    hello = vector_messages()[0][2]
+    hello = replace(hello, flags=(hello.flags & ~hello_flags_clear) | hello_flags_set)
+    batch = codec.ImuBatch(5000, False, True, tuple((100 * i, -i, 4096, 16 * i, -16, 3, -3400) for i in range(8)))
+
+    def run():
+        os.read(master, 64)  # the host has opened the port, flushed it and asked for HELLO
+        os.write(master, b"\x00" + codec.encode_message(batch, 5, 1000) + codec.encode_message(hello, 6, 2000)
+                 + codec.encode_message(batch, 7, 41000))
+
+    th = threading.Thread(target=run, daemon=True)
+    th.start()
+    return th
+
+
+@pytest.mark.parametrize("reboot", [False, True])
+def test_batches_before_the_first_hello_are_scaled_when_it_comes(reboot):
+    from firmware_bridge.codec import HelloFlags
+
+    master, slave = os.openpty()
+    tty.setraw(slave)
+    try:
+        th = _board_answering_late(master, hello_flags_clear=0 if reboot else HelloFlags.BOOT,
+                                   hello_flags_set=HelloFlags.BOOT if reboot else 0)
+        src = BridgeSource(os.ttyname(slave))
+        src.open()
+        th.join(2.0)
+        got = read_n(src, 16 if not reboot else 8, limit=40)
+        src.close()
+    finally:
+        os.close(master)
+        os.close(slave)
+    if reboot:  # the first batch came from before the board's reset: lost, and counted
+        assert len(got) == 8 and src.stats.dropped_samples == 8
+    else:  # nothing lost: the early batch is scaled with the HELLO that followed it, in order
+        assert len(got) == 16 and src.stats.dropped_samples == 0
+        assert [s.seq for s in got] == list(range(16))
+        assert got[1].t_s > got[0].t_s and got[8].t_s > got[7].t_s
+        assert got[3].gyro_rad_s[1] == pytest.approx(-16 * 3 * 0.0010642251, rel=1e-6)  # axis map: body y = -x
 
 
 def test_missing_port_names_it():

@@ -19,7 +19,7 @@ from drivers.raw import RawTap
 from drivers.sample import ImuSample
 from drivers.source import DeviceInfo, LinkStats
 from firmware_bridge import codec
-from firmware_bridge.codec import Frame, FrameDecoder, Hello, ImuBatch, MsgType, Reply, ReplyResult
+from firmware_bridge.codec import Frame, FrameDecoder, Hello, HelloFlags, ImuBatch, MsgType, Reply, ReplyResult
 
 __all__ = ["BridgeSource", "scale_batch"]
 
@@ -65,12 +65,15 @@ class BridgeSource:
     """Bridge-protocol board on a serial port.
 
     ``open()`` opens the port, discards stale input, asks for HELLO and START and waits for the
-    HELLO (DeviceError naming the port if none comes: wrong port, baud or protocol). ``read`` returns
-    decoded samples; link faults are counted in ``stats``; a vanished port raises DeviceError.
+    HELLO (DeviceError naming the port if none comes: wrong port, baud or protocol). IMU batches that
+    arrive before that HELLO are kept and scaled with it (counted lost only if it reports a reboot, or
+    beyond ``MAX_EARLY_FRAMES``). ``read``
+    returns decoded samples; link faults are counted in ``stats``; a vanished port raises DeviceError.
     ``set_odr``/``set_ranges``/``start``/``stop`` send commands and wait for the device's REPLY.
     """
 
     HELLO_TIMEOUT_S = 2.0
+    MAX_EARLY_FRAMES = 64  # IMU batches kept while waiting for the first HELLO (~2.5 s at 200 Hz, 8 per frame)
     REPLY_TIMEOUT_S = 1.0
 
     def __init__(self, port: str, baud: int = 921600, *, serial_factory: Callable[..., Any] = serial.Serial,
@@ -87,6 +90,7 @@ class BridgeSource:
         self._next_seq = 0
         self._fifo_base: int | None = None
         self._unscaled = 0
+        self._early: list[Frame] = []  # IMU batches that came before the first HELLO
         self._timeout_s: float | None = None
         self.hello: Hello | None = None
         self.device_status: codec.Status | None = None
@@ -108,6 +112,7 @@ class BridgeSource:
         self._decoder = FrameDecoder()
         self._timeout_s = 0.05
         self._unscaled = 0
+        self._early.clear()
         self._pending.clear()
         self._replies.clear()
         self.hello = None
@@ -221,17 +226,22 @@ class BridgeSource:
         for frame in frames:
             msg = frame.message
             if frame.msg_type == MsgType.IMU_BATCH:
-                if self.hello is None:  # cannot scale before the first HELLO: count as lost
+                if self.hello is not None:
+                    self._take_batch(frame)
+                elif len(self._early) < self.MAX_EARLY_FRAMES:
+                    # a board that streams from power-up sends batches before it answers REQUEST_HELLO
+                    # (a stalled host reads them together): keep them until the scale is known
+                    self._early.append(frame)
+                else:
                     self._unscaled += len(msg.records)
-                    continue
-                self._next_seq += frame.samples_lost_before
-                self._pending.extend(scale_batch(msg, self.hello, frame.time_us,
-                                                 t_host_ns=frame.t_host_ns, first_seq=self._next_seq,
-                                                 dropped_before=frame.samples_lost_before))
-                self._next_seq += len(msg.records)
-                self.stats.samples += len(msg.records)
             elif frame.msg_type == MsgType.HELLO:
                 self._set_hello(msg)
+                early, self._early = self._early, []
+                if msg.flags & HelloFlags.BOOT:  # the board restarted: those came from before the reset
+                    self._unscaled += sum(len(f.message.records) for f in early)
+                else:  # no command came in between: the configuration that HELLO reports made them
+                    for f in early:
+                        self._take_batch(f)
             elif frame.msg_type == MsgType.STATUS:
                 self.device_status = msg
                 if self._fifo_base is None:
@@ -246,6 +256,14 @@ class BridgeSource:
         self.stats.framing_errors = c.framing_errors + c.duplicates
         self.stats.bytes_discarded = c.bytes_discarded
         self.stats.dropped_samples = c.samples_lost + self._unscaled
+
+    def _take_batch(self, frame: Frame) -> None:
+        msg = frame.message
+        self._next_seq += frame.samples_lost_before
+        self._pending.extend(scale_batch(msg, self.hello, frame.time_us, t_host_ns=frame.t_host_ns,
+                                         first_seq=self._next_seq, dropped_before=frame.samples_lost_before))
+        self._next_seq += len(msg.records)
+        self.stats.samples += len(msg.records)
 
     def _set_hello(self, hello: Hello) -> None:
         self.hello = hello
