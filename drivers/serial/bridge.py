@@ -66,9 +66,10 @@ class BridgeSource:
 
     ``open()`` opens the port, discards stale input, asks for HELLO and START and waits for the
     HELLO (DeviceError naming the port if none comes: wrong port, baud or protocol). IMU batches that
-    arrive before that HELLO are kept and scaled with it (counted lost only if it reports a reboot, or
-    beyond ``MAX_EARLY_FRAMES``). ``read`` returns decoded samples; link faults are counted in ``stats``; a vanished port raises DeviceError.
-    ``set_odr``/``set_ranges``/``start``/``stop`` send commands and wait for the device's REPLY.
+    arrive before that HELLO are kept and scaled with it (counted lost only if it reports a reboot,
+    or beyond ``MAX_EARLY_FRAMES``). ``read`` returns decoded samples; link faults are counted in
+    ``stats``; a vanished port raises DeviceError. ``set_odr``/``set_ranges``/``start``/``stop`` send
+    commands and wait for the device's REPLY.
     """
 
     HELLO_TIMEOUT_S = 2.0
