@@ -163,7 +163,7 @@ def test_raw_bridge_bytes_redecode_to_the_recorded_samples(tmp_path):
     samples in /imu (same scale, axes and order)."""
     from app.recorder import read_raw_frames
     from drivers.serial.bridge import scale_batch
-    from firmware_bridge.codec import FrameDecoder, MsgType
+    from firmware_bridge.codec import FrameDecoder, HelloFlags, MsgType
 
     path = tmp_path / "bridge.mcap"
     rec = _record_device("emu:bridge", path, 3, realtime=False)
@@ -171,13 +171,21 @@ def test_raw_bridge_bytes_redecode_to_the_recorded_samples(tmp_path):
     frames = read_raw_frames(path)
     assert frames and {k for k, _, _ in frames} == {"serial-bytes"}
     assert all(b[0] <= a[0] for a, b in zip(frames[1:], frames[:-1]))  # host receive times in order
-    dec, hello, samples = FrameDecoder(), None, []
+    # the source's policy: batches before the first HELLO are scaled with it (unless it reports a reboot)
+    dec, hello, early, samples = FrameDecoder(), None, [], []
     for _, _, data in frames:
         for fr in dec.feed(data, 0):
             if fr.msg_type == MsgType.HELLO:
                 hello = fr.message
-            elif fr.msg_type == MsgType.IMU_BATCH and hello is not None:
-                samples += scale_batch(fr.message, hello, fr.time_us)
+                if not hello.flags & HelloFlags.BOOT:
+                    for e in early:
+                        samples += scale_batch(e.message, hello, e.time_us)
+                early = []
+            elif fr.msg_type == MsgType.IMU_BATCH:
+                if hello is None:
+                    early.append(fr)
+                else:
+                    samples += scale_batch(fr.message, hello, fr.time_us)
     assert dec.counters.crc_errors == 0
     recorded = read_recording_mcap(path)
     assert len(samples) == len(recorded) > 400
