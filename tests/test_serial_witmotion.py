@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from drivers.clock import VirtualClock
+from drivers.emul.serial_witmotion import EmulatedWitMotion, uart_resample
 from drivers.errors import DeviceError
 from drivers.feed import ArrayFeed
 from drivers.registry import open_source
@@ -154,8 +155,15 @@ def test_emulated_witmotion_end_to_end_values_axes_rate():
     try:
         samples = read_n(src, 200)
         emu = src.emulator
-        assert emu.commands[:2] == [(0x69, wm.KEY_UNLOCK), (0x03, wm.RATE_CODES[100])]
-        assert emu.rate_hz == 100 and src.info.extra["magtype"] == 4
+        # a factory unit (9600 baud, 10 Hz) found by probing; 100 Hz x 44 bytes needs more than 9600
+        # baud, so BAUD goes to 115200 first, then RRATE, then SAVE, each after the unlock key
+        assert src.info.extra["baud_probed"] == 9600 and src.info.extra["registers"]["RRATE"] == 6
+        writes = [c for c in emu.commands if c[0] != wm.REG_READ]
+        assert writes == [(0x69, wm.KEY_UNLOCK), (0x04, wm.BAUD_CODES[115200]), (0x69, wm.KEY_UNLOCK),
+                          (0x03, wm.RATE_CODES[100]), (0x69, wm.KEY_UNLOCK), (0x00, 0x0000)]
+        assert emu.baud == 115200 and src.source.baud == 115200 and emu.rate_hz == 100
+        assert emu.flash[0x03] == wm.RATE_CODES[100] and emu.flash[0x04] == wm.BAUD_CODES[115200]
+        assert src.info.extra["magtype"] == 4
         for s in samples:
             assert np.all(np.abs(np.array(s.gyro_rad_s) - gyro) <= W_LSB)
             assert np.all(np.abs(np.array(s.accel_m_s2) - accel) <= A_LSB)
@@ -177,7 +185,7 @@ def test_emulated_witmotion_end_to_end_values_axes_rate():
 
 def test_baud_rate_mismatch_is_a_one_line_device_error():
     src = open_source("emu:witmotion", feed=feed_const((0, 0, 0), (0, 0, G0)), clock=VirtualClock(),
-                      host_baud=9600)
+                      baud=115200, host_baud=9600)
     with pytest.raises(DeviceError) as err:
         src.open()
     msg = str(err.value)
@@ -190,7 +198,7 @@ def test_silent_port_is_a_device_error_naming_the_port():
     tty.setraw(slave)
     port = os.ttyname(slave)
     try:
-        src = open_serial_source(f"serial:{port}?protocol=witmotion")  # real time: nothing moves a virtual clock here
+        src = open_serial_source(f"serial:{port}?protocol=witmotion&baud=115200")  # real time: nothing moves a virtual clock here
         src.first_packet_timeout_s = 0.3
         with pytest.raises(DeviceError, match=f"serial:{port}.*no WitMotion packet"):
             src.open()
@@ -212,16 +220,170 @@ def test_unplug_raises_device_error_naming_the_port():
 
 
 def test_missing_port_is_a_device_error():
+    with pytest.raises(DeviceError, match="/dev/ttyNOPE0 at 9600 baud"):
+        open_serial_source("serial:/dev/ttyNOPE0?protocol=witmotion").open()  # the first probe rate
     with pytest.raises(DeviceError, match="/dev/ttyNOPE0 at 115200 baud"):
-        open_serial_source("serial:/dev/ttyNOPE0?protocol=witmotion").open()
+        open_serial_source("serial:/dev/ttyNOPE0?protocol=witmotion&baud=115200").open()
 
 
 def test_protocol_dispatch():
     src = open_serial_source("serial:/dev/ttyUSB9?protocol=witmotion&baud=9600&rate=50")
-    assert isinstance(src, WitMotionSource) and src.baud == 9600 and src.rate_hz == 50
+    assert isinstance(src, WitMotionSource) and src.baud == 9600 and src.rate_hz == 50 and not src.probe
+    src = open_serial_source("serial:/dev/ttyUSB9?protocol=witmotion&save=0")
+    assert src.probe and not src.save
+    with pytest.raises(DeviceError, match="baud=12345 not a WitMotion rate"):
+        open_serial_source("serial:/dev/ttyUSB9?protocol=witmotion&baud=12345")
     from drivers.serial.bridge import BridgeSource
     assert isinstance(open_serial_source("serial:/dev/ttyACM9"), BridgeSource)
     with pytest.raises(DeviceError, match="protocol='nmea' unknown"):
         open_serial_source("serial:/dev/ttyUSB9?protocol=nmea")
     with pytest.raises(DeviceError, match="rate=33 Hz not supported"):
         open_serial_source("serial:/dev/ttyUSB9?protocol=witmotion&rate=33")
+
+
+# -- factory defaults, baud probing, save and power cycles ---------------------------------------------
+
+def _stream(n=60):
+    return b"".join(cycle((k, -k, 2000), (10 * k, 20, -30)) for k in range(n))
+
+
+def test_uart_resample_same_rate_is_exact_and_other_rates_never_pass_the_checksum():
+    data = _stream()
+    assert uart_resample(data, 115200, 115200) == data
+    for tx in wm.PROBE_BAUDS:
+        for rx in wm.PROBE_BAUDS:
+            if rx == tx:
+                continue
+            stats = LinkStats()
+            wm.WitMotionDecoder(stats, period_s=0.01, mag_uT_per_lsb=0.058).feed(uart_resample(data, tx, rx), 0.0)
+            assert stats.frames_ok == 0, (tx, rx)
+    # a receiver twice as fast reads every byte as a framing error or a half-byte pattern; one at half
+    # the rate gets about one byte per two sent
+    assert len(uart_resample(data, 9600, 115200)) > len(data)
+    assert 0.3 * len(data) < len(uart_resample(data, 19200, 9600)) < 0.6 * len(data)
+
+
+def _emu(clock, **kw):
+    emu = EmulatedWitMotion(feed_const((0.1, 0.2, 0.3), (0.0, 0.0, G0)), clock, **kw)
+    emu.start()
+    return emu
+
+
+def test_factory_unit_is_9600_baud_10_hz_and_kept_without_writes():
+    clock = VirtualClock()
+    emu = _emu(clock)
+    src = WitMotionSource("emu", emu.port, clock=clock)  # no baud, no rate: probe and keep the module's
+    try:
+        assert emu.baud == 9600 and emu.rate_hz == 10
+        src.open()
+        samples = read_n(src, 20)
+        assert src.baud == 9600 and src.rate_hz == 10 and src.info.odr_hz == 10
+        assert all(c[0] == wm.REG_READ for c in emu.commands) and emu.saves == 0
+        assert np.median(np.diff([s.t_s for s in samples])) == pytest.approx(0.1, rel=0.05)
+    finally:
+        src.close()
+        emu.stop()
+
+
+@pytest.mark.parametrize("module_baud", [115200, 230400, 19200])
+def test_probe_finds_the_module_rate_and_commands_at_a_wrong_rate_do_not_reach_it(module_baud):
+    clock = VirtualClock()
+    emu = _emu(clock, baud=module_baud)
+    src = WitMotionSource("emu", emu.port, clock=clock)
+    try:
+        src.open()
+        assert src.info.extra["baud_probed"] == module_baud and src.baud == module_baud
+        assert emu.garbled_commands >= 1  # the register reads sent at 9600 (and ...) arrived as garbage
+        assert emu.commands and all(c[0] == wm.REG_READ for c in emu.commands)  # reads only: no rate asked
+        assert src.stats.bytes_discarded > 0  # what came in at the wrong rates was discarded
+        assert len(read_n(src, 5)) >= 5
+    finally:
+        src.close()
+        emu.stop()
+
+
+def test_probe_failure_lists_the_rates_tried():
+    master, slave = os.openpty()
+    tty.setraw(slave)
+    port = os.ttyname(slave)
+    try:
+        src = WitMotionSource(f"serial:{port}", port)  # real time, silent port
+        src.PROBE_WINDOW_S = 0.03
+        with pytest.raises(DeviceError, match=r"no WitMotion packet on .* at any of 9600, 115200, 230400"):
+            src.open()
+    finally:
+        os.close(master)
+        os.close(slave)
+
+
+@pytest.mark.parametrize("save", [True, False])
+def test_rate_persists_across_a_power_cycle_only_after_save(save):
+    clock = VirtualClock()
+    emu = _emu(clock)
+    try:
+        src = WitMotionSource("emu", emu.port, rate_hz=50, save=save, clock=clock)
+        src.open()
+        read_n(src, 20)
+        src.close()
+        assert emu.baud == 115200 and emu.rate_hz == 50 and emu.saves == int(save)
+        emu.power_cycle()
+        if save:
+            assert (emu.baud, emu.rate_hz) == (115200, 50)
+        else:
+            assert (emu.baud, emu.rate_hz) == (9600, 10)  # RAM only: back to the factory settings
+        n_cmds = len(emu.commands)
+        src = WitMotionSource("emu", emu.port, rate_hz=50, save=save, clock=clock)
+        src.open()
+        samples = read_n(src, 20)
+        src.close()
+        assert np.median(np.diff([s.t_s for s in samples])) == pytest.approx(0.02, rel=0.05)
+        again = [c for c in emu.commands[n_cmds:] if c[0] != wm.REG_READ]
+        assert (again == []) if save else (wm.REG_BAUD, wm.BAUD_CODES[115200]) in again
+    finally:
+        emu.stop()
+
+
+def test_firmware_that_applies_rrate_at_power_up_asks_for_a_power_cycle():
+    clock = VirtualClock()
+    emu = _emu(clock, rate_needs_power_cycle=True)
+    try:
+        src = WitMotionSource("emu", emu.port, rate_hz=20, clock=clock)  # 20 Hz x 44 B needs 19200+: 115200
+        with pytest.raises(DeviceError) as err:
+            src.open()
+        msg = str(err.value)
+        assert "asked 20 Hz, the module sends 10.0 Hz" in msg and "saved to flash" in msg
+        assert "power-cycle the module" in msg and "\n" not in msg
+        assert emu.flash[0x03] == wm.RATE_CODES[20] and emu.rate_hz == 10
+        emu.power_cycle()
+        assert emu.rate_hz == 20
+        n_saves = emu.saves
+        src = WitMotionSource("emu", emu.port, rate_hz=20, clock=clock)
+        src.open()
+        samples = read_n(src, 20)
+        src.close()
+        assert emu.saves == n_saves and src.info.extra["measured_rate_hz"] == pytest.approx(20, rel=0.05)
+        assert np.median(np.diff([s.t_s for s in samples])) == pytest.approx(0.05, rel=0.05)
+    finally:
+        emu.stop()
+
+
+def test_unlock_lapses_after_10_s_and_writes_need_it():
+    clock = VirtualClock()
+    emu = EmulatedWitMotion(feed_const((0, 0, 0), (0, 0, G0)), clock)  # not started: commands by hand
+    try:
+        emu._command(wm.REG_RRATE, wm.RATE_CODES[50])
+        assert emu.rate_hz == 10  # locked: ignored
+        emu._command(wm.REG_KEY, wm.KEY_UNLOCK)
+        clock.sleep(9.0)
+        emu._command(wm.REG_RRATE, wm.RATE_CODES[50])
+        assert emu.rate_hz == 50
+        clock.sleep(2.0)  # 11 s after the key
+        emu._command(wm.REG_BAUD, wm.BAUD_CODES[115200])
+        emu._command(wm.REG_SAVE, wm.SAVE_PARAM)
+        assert emu.baud == 9600 and emu.saves == 0
+        emu._command(wm.REG_KEY, wm.KEY_UNLOCK)
+        emu._command(wm.REG_SAVE, wm.SAVE_PARAM)
+        emu._command(wm.REG_SAVE, wm.SAVE_REBOOT)
+        assert emu.saves == 1 and emu.power_cycles == 1 and emu.rate_hz == 50 and not emu.unlocked
+    finally:
+        emu.stop()

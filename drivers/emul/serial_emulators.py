@@ -3,10 +3,11 @@
 ``open_emulated_serial("witmotion", uri, feed=..., clock=..., **kw)`` returns a Source; ``open()``
 starts the emulator (:class:`EmulatedWitMotion`, pty + thread) and then opens the real
 :class:`drivers.serial.source.WitMotionSource` on the pty's slave path; ``close()`` stops both.
-Emulator keywords: ``baud`` (module's baud rate, default 115200), ``module_rate_hz`` (RRATE reset
-value, 10 Hz), ``magtype``. Source keywords: ``rate_hz`` (what the driver configures, default 100 Hz
-for the emulator; URI option ``rate``), ``host_baud`` (what the driver opens the port with; default the
-module's), others go to WitMotionSource. ``source.emulator`` is the emulator (``unplug()``).
+Emulator keywords (what the module's flash holds; default a factory unit): ``baud`` (9600),
+``module_rate_hz`` (RRATE, 10 Hz), ``magtype``, ``rate_needs_power_cycle`` (HWT905-style firmware).
+Source keywords: ``rate_hz`` (what the driver configures, default 100 Hz for the emulator; URI option
+``rate``), ``host_baud`` (a fixed rate to open the port at; default: probe, as on hardware), others go
+to WitMotionSource. ``source.emulator`` is the emulator (``unplug()``, ``power_cycle()``).
 """
 
 from __future__ import annotations
@@ -63,17 +64,20 @@ def open_emulated_serial(name: str, uri: Any, *, feed: SensorFeed, clock: Clock 
         raise ValueError(f"no serial emulator named {name!r}")
     clock = clock or SystemClock()
     opts = getattr(uri, "options", {})
-    baud = int(kw.pop("baud", opts.get("baud", 115200)))
+    baud = int(kw.pop("baud", opts.get("baud", 9600)))
     module_rate = float(kw.pop("module_rate_hz", 10.0))
     magtype = int(kw.pop("magtype", 4))
+    needs_power_cycle = bool(kw.pop("rate_needs_power_cycle", False))
     rate_hz = kw.pop("rate_hz", float(opts["rate"]) if "rate" in opts else 100.0)
-    host_baud = int(kw.pop("host_baud", baud))
+    host_baud = kw.pop("host_baud", None)
     text = getattr(uri, "text", str(uri))
 
     def make_emulator():
-        return EmulatedWitMotion(feed, clock, baud=baud, rate_hz=module_rate, magtype=magtype)
+        return EmulatedWitMotion(feed, clock, baud=baud, rate_hz=module_rate, magtype=magtype,
+                                 rate_needs_power_cycle=needs_power_cycle)
 
     def make_source(port: str):
-        return WitMotionSource(text, port, host_baud, rate_hz=rate_hz, clock=clock, **kw)
+        return WitMotionSource(text, port, None if host_baud is None else int(host_baud), rate_hz=rate_hz,
+                               clock=clock, **kw)
 
     return EmulatedSerialSource(make_emulator, make_source)

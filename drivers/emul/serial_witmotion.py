@@ -1,13 +1,31 @@
 """Emulated WitMotion WT901 on a pseudo-terminal: the module's byte stream at its UART's pace.
 
-What is modelled (devices.md 14.1): registers with reset values (RSW 0x1E = accel, gyro, angle, mag;
-RRATE 0x06 = 10 Hz; BAUD 0x06 = 115200; MAGTYPE 0x72 = 4), the unlock key (configuration writes
-are ignored unless ``FF AA 69 88 B5`` came first), ``FF AA 27 addr`` register reads answered by a
-0x5F packet, RRATE/RSW/BAUD writes taking effect at once. Each output cycle is 0x51 accel+temp,
-0x52 gyro, 0x53 angle, 0x54 mag (in type order, 11 bytes each); a cycle that does not fit the
-UART's 1 KiB transmit buffer is lost, so a rate the baud rate cannot carry drops cycles as the
-module does. Bytes leave at ``baud / 10`` bytes per second. If the host's termios speed differs from
-the module's baud rate the host receives garbage, as on a real UART.
+What is modelled (devices.md 14.1):
+
+* A factory unit: the flash holds RSW 0x1E (accel, gyro, angle, mag), RRATE 0x06 = 10 Hz, BAUD
+  0x02 = 9600, MAGTYPE 0x72 = 4 (WT901 datasheet 5.2.9/5.2.10: "0x06: 10Hz (default)", "0x02: 9600
+  (default)"; WT901 manual 2.4.2 "The default baud rate is 9600"). The registers load from flash at
+  power-up (:meth:`power_cycle`).
+* The unlock key: configuration writes are ignored unless ``FF AA 69 88 B5`` came first (newer
+  firmware; ``require_unlock=False`` for older units), and the unlock lapses 10 s later ("The serial
+  port sending command must be completed within 10S, otherwise it will be automatically locked",
+  WIT Standard Communication Protocol).
+* ``FF AA 27 addr`` register reads answered by a 0x5F packet with 4 registers (SDK WitReadReg).
+* RRATE/RSW/BAUD/MAGTYPE writes take effect at once, as the official SDK expects (wit_c_sdk.c
+  WitSetUartBaud: write BAUD, wait 500 ms, then the host re-opens at the new rate;
+  WitSetOutputRate: unlock, write RRATE), but live only in RAM: ``FF AA 00 00 00`` (SAVE, value
+  SAVE_PARAM 0) copies them to flash, ``FF AA 00 FF 00`` reboots from flash. With
+  ``rate_needs_power_cycle=True`` an RRATE write is stored (and read back) but the output rate changes
+  only at the next power-up, as the HWT905 datasheet 5.2.9 states ("After the setup is complete, need
+  to click save, and re-power the module to take effect").
+* Each output cycle is 0x51 accel+temp, 0x52 gyro, 0x53 angle, 0x54 mag (in type order, 11 bytes
+  each); a cycle that does not fit the UART's 1 KiB transmit buffer is lost, so a rate the baud rate
+  cannot carry drops cycles ("the module will automatically reduce the frequency", WT901 manual
+  2.4.2). Bytes leave at ``baud / 10`` bytes per second.
+* Baud mismatch, both ways: when the host's termios speed differs from the module's baud rate, the
+  bytes are re-sampled as a UART receiver at the other rate would (:func:`uart_resample`: start-bit
+  edge, mid-bit samples, a framing error reads as 0x00 as termios does without IGNPAR/PARMRK). The
+  host receives garbage and the module does not understand the host's commands.
 
 Pacing: with a :class:`~drivers.clock.SystemClock` the thread follows real time. With a
 :class:`~drivers.clock.VirtualClock` it runs in lock-step with the reader: virtual time advances only
@@ -31,13 +49,17 @@ from ..clock import Clock, SystemClock, VirtualClock
 from ..feed import SensorFeed
 from ..serial.witmotion import BAUD_CODES, KEY_UNLOCK, MAG_UT_PER_LSB, RATE_CODES, packet
 
-__all__ = ["EmulatedWitMotion"]
+__all__ = ["EmulatedWitMotion", "uart_resample", "FACTORY"]
 
 G0_M_S2 = 9.80665
 RAD_TO_DEG = 180.0 / math.pi
 RATE_HZ = {code: hz for hz, code in RATE_CODES.items()}
 BAUD = {code: b for b, code in BAUD_CODES.items()}
 TX_BUFFER = 1024
+UNLOCK_S = 10.0
+REG_SAVE, SAVE_PARAM, SAVE_REBOOT = 0x00, 0x0000, 0x00FF
+# What a factory unit's flash holds (see the module docstring).
+FACTORY = {0x02: 0x1E, 0x03: RATE_CODES[10], 0x04: BAUD_CODES[9600], 0x72: 4}
 _TERMIOS_SPEED = {getattr(termios, f"B{b}"): b for b in BAUD_CODES if hasattr(termios, f"B{b}")}
 
 
@@ -45,18 +67,70 @@ def _s16(v: float) -> int:
     return max(-32768, min(32767, int(round(v))))
 
 
+def uart_resample(data: bytes, tx_baud: int, rx_baud: int) -> bytes:
+    """What a UART receiving at ``rx_baud`` reads from ``data`` sent back to back at ``tx_baud``
+    (8N1, line idle high before and after).
+
+    The receiver waits for a falling edge, samples the start bit half a bit later (a glitch that is
+    high again is ignored), then 8 data bits (LSB first) and the stop bit at its own bit period; a
+    low stop bit is a framing error, which a termios port without IGNPAR/PARMRK delivers as 0x00
+    (termios(3)). It looks for the next edge from the middle of the stop bit on.
+    """
+    if tx_baud == rx_baud or not data:
+        return bytes(data)
+    bits = [1, 1]
+    for b in data:
+        bits.append(0)
+        bits.extend((b >> k) & 1 for k in range(8))
+        bits.append(1)
+    bits += [1] * 2
+    n = len(bits)
+    t_tx, t_rx = 1.0 / tx_baud, 1.0 / rx_baud
+    edges = [i for i in range(1, n) if bits[i - 1] == 1 and bits[i] == 0]
+
+    def level(t: float) -> int:
+        i = int(t / t_tx)
+        return bits[i] if i < n else 1
+
+    out = bytearray()
+    ready = 0.0
+    for i in edges:
+        te = i * t_tx
+        if te < ready:
+            continue
+        if level(te + 0.5 * t_rx):  # false start
+            ready = te + 0.5 * t_rx
+            continue
+        v = 0
+        for k in range(8):
+            v |= level(te + (1.5 + k) * t_rx) << k
+        stop = level(te + 9.5 * t_rx)
+        out.append(v if stop else 0x00)
+        ready = te + 9.5 * t_rx
+    return bytes(out)
+
+
 class EmulatedWitMotion:
-    def __init__(self, feed: SensorFeed, clock: Clock | None = None, *, baud: int = 115200,
-                 rate_hz: float = 10.0, magtype: int = 4, require_unlock: bool = True) -> None:
+    def __init__(self, feed: SensorFeed, clock: Clock | None = None, *, baud: int = 9600,
+                 rate_hz: float = 10.0, magtype: int = 4, require_unlock: bool = True,
+                 rate_needs_power_cycle: bool = False) -> None:
+        """``baud``, ``rate_hz``, ``magtype``: what the flash holds (default: a factory unit)."""
         self.feed = feed
         self.clock = clock or SystemClock()
         self.lockstep = isinstance(self.clock, VirtualClock)
-        self.regs = {0x02: 0x1E, 0x03: RATE_CODES[rate_hz], 0x04: BAUD_CODES[baud], 0x72: magtype}
+        self.flash = dict(FACTORY)
+        self.flash.update({0x03: RATE_CODES[rate_hz], 0x04: BAUD_CODES[baud], 0x72: magtype})
+        self.regs = dict(self.flash)
+        self._rate_code = self.regs[0x03]  # the output rate in effect
         self.require_unlock = require_unlock
-        self.unlocked = False
+        self.rate_needs_power_cycle = rate_needs_power_cycle
+        self._unlocked_until = -math.inf
         self.cycles_sent = 0
         self.cycles_lost = 0
+        self.saves = 0
+        self.power_cycles = 0
         self.commands: list[tuple[int, int]] = []
+        self.garbled_commands = 0
         self.master, self.slave = os.openpty()
         tty.setraw(self.slave)  # before any byte is written (ecosystem.md pitfall 7)
         self.port = os.ttyname(self.slave)
@@ -72,16 +146,31 @@ class EmulatedWitMotion:
     # -- registers -----------------------------------------------------------------------------------
     @property
     def rate_hz(self) -> float:
-        return RATE_HZ.get(self.regs[0x03], 0.0)
+        """The output rate in effect (RRATE 0x0C 'single' and 0x0D 'none' send nothing)."""
+        return RATE_HZ.get(self._rate_code, 0.0)
 
     @property
     def baud(self) -> int:
         return BAUD[self.regs[0x04]]
 
+    @property
+    def unlocked(self) -> bool:
+        return self._device_t() < self._unlocked_until
+
+    def power_cycle(self) -> None:
+        """Power off and on: the registers reload from flash, the UART restarts idle, locked."""
+        self.regs = dict(self.flash)
+        self._rate_code = self.regs[0x03]
+        self._unlocked_until = -math.inf
+        self._tx.clear()
+        self._rx = b""
+        self._next_cycle_t = self._device_t()
+        self.power_cycles += 1
+
     def _command(self, reg: int, value: int) -> None:
         self.commands.append((reg, value))
         if reg == 0x69:
-            self.unlocked = value == KEY_UNLOCK
+            self._unlocked_until = self._device_t() + UNLOCK_S if value == KEY_UNLOCK else -math.inf
             return
         if reg == 0x27:  # register read: 4 consecutive registers in a 0x5F packet
             words = [self.regs.get(value + k, 0) for k in range(4)]
@@ -91,9 +180,18 @@ class EmulatedWitMotion:
             return
         if self.require_unlock and not self.unlocked:
             return
-        if reg == 0x03 and value in RATE_HZ or reg == 0x04 and value in BAUD or reg in (0x02, 0x72):
+        if reg == REG_SAVE:
+            if value == SAVE_PARAM:
+                self.flash = dict(self.regs)
+                self.saves += 1
+            elif value == SAVE_REBOOT:
+                self.power_cycle()
+            return
+        if reg == 0x03 and value in (*RATE_HZ, 0x0C, 0x0D) or reg == 0x04 and value in BAUD \
+                or reg in (0x02, 0x72):
             self.regs[reg] = value
-            if reg == 0x03:
+            if reg == 0x03 and not self.rate_needs_power_cycle:
+                self._rate_code = value
                 self._next_cycle_t = self._device_t()
 
     # -- the stream ------------------------------------------------------------------------------------
@@ -135,6 +233,10 @@ class EmulatedWitMotion:
             data = os.read(self.master, 256)
             if not data:
                 return
+            host = self._host_speed()
+            if host is not None and host != self.baud:  # the module's UART samples at its own rate
+                data = uart_resample(data, host, self.baud)
+                self.garbled_commands += 1
             self._rx += data
         rx = self._rx
         while True:
@@ -170,9 +272,10 @@ class EmulatedWitMotion:
             self._uart_t += n * byte_s
             host = self._host_speed()
             if host is not None and host != self.baud:
-                chunk = bytes(((b * 167) ^ 0x5A) & 0xFF for b in chunk)  # framing garbage
-            os.write(self.master, chunk)
-            if self.lockstep:  # the pty moves bytes to the slave asynchronously: let them land
+                chunk = uart_resample(chunk, self.baud, host)
+            if chunk:
+                os.write(self.master, chunk)
+            if self.lockstep and chunk:  # the pty moves bytes to the slave asynchronously: let them land
                 t_end = time.monotonic() + 0.002
                 while self._pending_at_host() == 0 and time.monotonic() < t_end:
                     time.sleep(0)

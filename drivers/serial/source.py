@@ -4,8 +4,9 @@
 
 * ``bridge``: :class:`drivers.serial.bridge.BridgeSource` (our dev-board protocol, imported lazily);
   default 921600 baud.
-* ``witmotion``: :class:`WitMotionSource`, default 115200 baud. Options: ``rate=HZ`` (sets RRATE after
-  unlocking; not saved to flash), ``mag_uT_per_lsb=K`` (else the MAGTYPE register is read).
+* ``witmotion``: :class:`WitMotionSource`; without ``baud=`` the rate is probed (9600 factory,
+  115200, ...). Options: ``rate=HZ`` (raises BAUD if the wire needs it, writes RRATE, then SAVE so it
+  persists; ``save=0`` keeps it in RAM only), ``mag_uT_per_lsb=K`` (else the MAGTYPE register is read).
 * ``csv``: :class:`CsvLinesSource`, default 115200 baud, unit options as in
   :mod:`drivers.serial.csvlines`.
 
@@ -128,18 +129,46 @@ class SerialStreamSource:
 
 
 class WitMotionSource(SerialStreamSource):
+    """WitMotion module on a serial port (decoder: :mod:`drivers.serial.witmotion`).
+
+    ``baud=None`` (the default) probes: the port is opened at each rate of ``wm.PROBE_BAUDS`` in turn
+    (9600 = factory, 115200 = USB-enclosed modules, ...), a register read is sent, and the first rate
+    at which ``PROBE_PACKETS`` checksummed 0x55 packets arrive is kept (the official SDK's
+    ``AutoScanSensor``, Linux_C/normal/main.c). A port at the wrong rate reads garbage that fails the
+    checksums. A given ``baud`` is used as is.
+
+    ``rate_hz``: the output rate wanted. The module's RSW/RRATE/BAUD are read back first (``FF AA 27
+    02 00``); when the baud rate cannot carry the rate (11 bytes per packet type, 25 % headroom) BAUD
+    is raised to 115200 (or the next rate that can) and the port follows (wit_c_sdk.c WitSetUartBaud:
+    unlock, write BAUD, wait 500 ms, re-open); then RRATE is written; if anything changed and
+    ``save`` is true, SAVE (``FF AA 00 00 00``) stores it in flash so the next power-up starts there.
+    The rate that actually arrives is measured: firmware that applies RRATE only at power-up (HWT905
+    datasheet 5.2.9) gives a DeviceError saying the setting is saved and the module needs a power cycle.
+    """
+
     driver = "drivers.serial.witmotion"
     chip = "WitMotion WT901 (normal protocol)"
+    PROBE_PACKETS = 2
+    PROBE_WINDOW_S = 0.35  # 3 cycles at the factory 10 Hz, plus the register-read reply
+    BAUD_SWITCH_S = 0.5  # wit_c_sdk.c WitSetUartBaud waits 500 ms after the BAUD write
+    COMMAND_GAP_S = 0.01  # wit_c_sdk.c waits 10 ms between the unlock and the write
 
-    def __init__(self, uri: str, port: str, baud: int = 115200, *, rate_hz: float | None = None,
-                 mag_uT_per_lsb: float | None = None, first_packet_timeout_s: float = 2.0, **kw: Any) -> None:
-        super().__init__(uri, port, baud, **kw)
+    def __init__(self, uri: str, port: str, baud: int | None = None, *, rate_hz: float | None = None,
+                 mag_uT_per_lsb: float | None = None, first_packet_timeout_s: float = 2.0,
+                 save: bool = True, **kw: Any) -> None:
+        super().__init__(uri, port, baud if baud is not None else wm.PROBE_BAUDS[0], **kw)
         if rate_hz is not None and rate_hz not in wm.RATE_CODES:
             raise DeviceError(f"{uri}: rate={rate_hz:g} Hz not supported (one of "
                               f"{', '.join(f'{r:g}' for r in wm.RATE_CODES)})")
+        if baud is not None and baud not in wm.BAUD_CODES:
+            raise DeviceError(f"{uri}: baud={baud} not a WitMotion rate (one of "
+                              f"{', '.join(str(b) for b in wm.BAUD_CODES)})")
+        self.probe = baud is None
         self.rate_hz = rate_hz
         self.mag_uT_per_lsb = mag_uT_per_lsb
         self.first_packet_timeout_s = first_packet_timeout_s
+        self.save = save
+        self.saved = False
 
     def make_decoder(self):
         return wm.WitMotionDecoder(self.stats, period_s=1.0 / self.rate_hz if self.rate_hz else None,
@@ -156,30 +185,130 @@ class WitMotionSource(SerialStreamSource):
                 self._pending += self.decoder.feed(data, self.clock.now_s())
         return True
 
-    def configure(self) -> None:
+    def _pause(self, duration_s: float) -> None:
+        self._wait(lambda: False, duration_s)
+
+    def _set_host_baud(self, baud: int) -> None:
+        serial = _serial_module()
+        try:
+            self.ser.baudrate = baud
+            self.ser.reset_input_buffer()
+        except (serial.SerialException, OSError, ValueError) as err:
+            raise DeviceError(f"{self.uri}: cannot set {self.port} to {baud} baud ({err})") from err
+        self.baud = baud
+        self.decoder = self.make_decoder()  # a fresh parser: no half packet from the old rate
+        self._pending = []
+
+    def _packets_at(self, baud: int, window_s: float) -> bool:
+        """Port at ``baud``: do PROBE_PACKETS checksummed packets arrive within ``window_s``?"""
+        self._set_host_baud(baud)
+        ok0 = self.stats.frames_ok
+        self.write(wm.command(wm.REG_READ, wm.REG_RSW))  # answered even when RRATE is 'none'
+        return self._wait(lambda: self.stats.frames_ok - ok0 >= self.PROBE_PACKETS, window_s)
+
+    def _find_baud(self) -> None:
+        if not self.probe:
+            if not self._wait(lambda: self.decoder.stats.frames_ok > 0, self.first_packet_timeout_s):
+                raise DeviceError(f"{self.uri}: no WitMotion packet within {self.first_packet_timeout_s:g} s at "
+                                  f"{self.baud} baud ({self.stats.bytes_discarded} bytes of garbage): wrong baud "
+                                  "rate or protocol?")
+            return
+        for baud in wm.PROBE_BAUDS:
+            if self._packets_at(baud, self.PROBE_WINDOW_S):
+                self.info.extra["baud_probed"] = baud
+                return
+        raise DeviceError(f"{self.uri}: no WitMotion packet on {self.port} at any of "
+                          f"{', '.join(str(b) for b in wm.PROBE_BAUDS)} baud ({self.stats.bytes_discarded} bytes "
+                          "of garbage): check wiring (TX/RX crossed?) and protocol")
+
+    def _read_registers(self, reg: int, timeout_s: float = 0.5) -> dict[int, int] | None:
+        """``FF AA 27 reg 00`` -> the 4 registers from ``reg`` (0x5F reply), or None."""
         dec = self.decoder
-        if not self._wait(lambda: dec.stats.frames_ok > 0, self.first_packet_timeout_s):
-            raise DeviceError(f"{self.uri}: no WitMotion packet within {self.first_packet_timeout_s:g} s at "
-                              f"{self.baud} baud ({self.stats.bytes_discarded} bytes of garbage): wrong baud "
-                              "rate or protocol?")
+        for k in range(4):
+            dec.register_replies.pop(reg + k, None)
+        dec.expect_register_reply(reg)
+        self.write(wm.command(wm.REG_READ, reg))
+        if not self._wait(lambda: reg in dec.register_replies, timeout_s):
+            return None
+        return {reg + k: dec.register_replies[reg + k] for k in range(4)}
+
+    def _write_reg(self, reg: int, value: int) -> None:
+        self.write(wm.command(wm.REG_KEY, wm.KEY_UNLOCK))  # ignored by firmware without the lock
+        self._pause(self.COMMAND_GAP_S)
+        self.write(wm.command(reg, value))
+        self._pause(self.COMMAND_GAP_S)
+
+    def _measure_rate_hz(self, n: int, timeout_s: float) -> float | None:
+        """Mean gyro-packet rate over ``n`` samples, from host arrival times."""
+        self._pending = []
+        self._wait(lambda: len(self._pending) >= n, timeout_s)
+        s = self._pending
+        if len(s) < 2:
+            return None
+        span = (s[-1].t_host_ns - s[0].t_host_ns) * 1e-9
+        return (len(s) - 1) / span if span > 0 else None
+
+    def _set_rate(self, regs: dict[int, int] | None) -> None:
+        rate = self.rate_hz
+        assert rate is not None
+        rsw = regs.get(wm.REG_RSW, 0x1E) if regs else 0x1E
+        changed = False
+        if not wm.baud_carries(self.baud, rate, rsw):
+            # 115200 first (the enclosed modules' default, any adapter does it); the SDK's
+            # WitSetUartBaud accepts codes 4800..230400 only
+            new = next((b for b in (115200, 230400) if wm.baud_carries(b, rate, rsw)), None)
+            if new is None:
+                raise DeviceError(f"{self.uri}: {rate:g} Hz of {wm.cycle_bytes(rsw)} bytes per cycle needs more "
+                                  "than 230400 baud: enable fewer packet types (RSW)")
+            self._write_reg(wm.REG_BAUD, wm.BAUD_CODES[new])
+            self._pause(self.BAUD_SWITCH_S)
+            if not self._packets_at(new, self.first_packet_timeout_s):
+                raise DeviceError(f"{self.uri}: the module did not answer at {new} baud after the BAUD write "
+                                  f"(was {self.baud}); it may need a power cycle")
+            changed = True
+        if regs is None or regs.get(wm.REG_RRATE) != wm.RATE_CODES[rate]:
+            self._write_reg(wm.REG_RRATE, wm.RATE_CODES[rate])
+            changed = True
+        if changed and self.save:
+            self._write_reg(wm.REG_SAVE, wm.SAVE_PARAM)
+            self.saved = True
+        # Samples from before the new rate took effect would look like gaps: measure the rate that
+        # arrives now, then start the time base and the counters afresh.
+        n = 8
+        got = self._measure_rate_hz(n, 1.0 + 2.0 * n / rate)
+        self.info.extra["measured_rate_hz"] = got
+        if got is None or got < 0.7 * rate:
+            saved = ("saved to flash" if self.saved else "not saved (save=0)") if changed else "already set"
+            raise DeviceError(f"{self.uri}: asked {rate:g} Hz, the module sends "
+                              f"{'nothing' if got is None else f'{got:.1f} Hz'} at {self.baud} baud; RRATE is "
+                              f"{saved}: power-cycle the module (some firmware, e.g. HWT905, applies RRATE only "
+                              "at power-up), then open it again")
+
+    def configure(self) -> None:
+        self._find_baud()
+        regs = self._read_registers(wm.REG_RSW)
+        if regs is not None:
+            self.info.extra["registers"] = {"RSW": regs[wm.REG_RSW], "RRATE": regs[wm.REG_RRATE],
+                                            "BAUD": regs[wm.REG_BAUD]}
         if self.rate_hz is not None:
-            self.write(wm.command(wm.REG_KEY, wm.KEY_UNLOCK))
-            self.write(wm.command(wm.REG_RRATE, wm.RATE_CODES[self.rate_hz]))
-            # Samples from before the new rate took effect would look like gaps: let a few arrive at
-            # the new rate, then start the time base and the counters afresh.
-            self._pending = []
-            self._wait(lambda: len(self._pending) >= 3, 1.0 + 3.0 / self.rate_hz)
+            self._set_rate(regs)
+        elif regs is not None:  # keep the module's rate if the wire carries it
+            hz = next((h for h, c in wm.RATE_CODES.items() if c == regs[wm.REG_RRATE]), None)
+            if hz is not None and wm.baud_carries(self.baud, hz, regs[wm.REG_RSW]):
+                self.rate_hz = hz
+        dec = self.decoder
         if self.mag_uT_per_lsb is None:
-            dec.expect_register_reply(wm.REG_MAGTYPE)
-            self.write(wm.command(wm.REG_READ, wm.REG_MAGTYPE))
-            if self._wait(lambda: wm.REG_MAGTYPE in dec.register_replies, 0.5):
-                magtype = dec.register_replies[wm.REG_MAGTYPE]
+            mt = self._read_registers(wm.REG_MAGTYPE)
+            if mt is not None:
+                magtype = mt[wm.REG_MAGTYPE]
                 dec.mag_uT_per_lsb = self.mag_uT_per_lsb = wm.MAG_UT_PER_LSB.get(magtype)
                 self.info.extra["magtype"] = magtype
         dec.timestamper = wm.PacedTimestamper(1.0 / self.rate_hz if self.rate_hz else None)
         dec._pending_drop = 0
+        dec._acc = None
         self._pending = []
         self.stats.dropped_samples = self.stats.samples = 0
+        self.info.extra["baud"] = self.baud
         self.info.gyro_range_dps, self.info.accel_range_g = 2000.0, 16.0
         self.info.odr_hz = self.rate_hz
         self.info.scale_factors = {"gyro_rad_s_per_lsb": wm.GYRO_RAD_S_PER_LSB,
@@ -235,9 +364,10 @@ def open_serial_source(uri: DeviceUri | str, **kw: Any):
         return BridgeSource(uri.target, baud=int(baud_opt or 921600), clock=clock, **extra, **kw)
     if protocol == "witmotion":
         rate = _float_opt(uri, "rate")
-        return WitMotionSource(uri.text, uri.target, int(baud_opt or 115200), clock=clock, serial_factory=factory,
-                               rate_hz=kw.pop("rate_hz", rate), mag_uT_per_lsb=kw.pop(
-                                   "mag_uT_per_lsb", _float_opt(uri, "mag_uT_per_lsb")), **kw)
+        save = opts.get("save", "1") not in ("0", "false", "no")
+        return WitMotionSource(uri.text, uri.target, int(baud_opt) if baud_opt else None, clock=clock,
+                               serial_factory=factory, rate_hz=kw.pop("rate_hz", rate), save=kw.pop("save", save),
+                               mag_uT_per_lsb=kw.pop("mag_uT_per_lsb", _float_opt(uri, "mag_uT_per_lsb")), **kw)
     units = {k: opts[k] for k in ("time", "accel", "gyro", "mag") if k in opts}
     return CsvLinesSource(uri.text, uri.target, int(baud_opt or 115200), units=units, clock=clock,
                           serial_factory=factory, **kw)

@@ -18,6 +18,14 @@ lost is a dropped sample (``dropped_samples``, ``dropped_before``).
 
 Body frame = the module's printed axes (accel, gyro and mag share them). The module has no sample
 clock in these packets, so times come from :class:`PacedTimestamper` (host arrival, smoothed).
+
+Configuration facts used by the source (:class:`drivers.serial.source.WitMotionSource`): factory
+units ship at 9600 baud and 10 Hz (WT901 datasheet 5.2.9 RRATE "0x06: 10Hz (default)", 5.2.10 BAUD
+"0x02: 9600 (default)"); RRATE 0x03, BAUD 0x04, SAVE 0x00 (value 0 = save to flash, 0xFF = reboot),
+KEY 0x69 = 0xB588 unlocks writes on newer firmware (REG.h; wit_c_sdk.c WitWriteReg/WitSetUartBaud/
+WitSetOutputRate). The official examples find the baud rate by trying each one and keeping the one at
+which a valid packet arrives (Linux_C/normal/main.c and wit_c_sdk_normal.ino ``AutoScanSensor``: send
+a register read, wait 200 ms, feed the bytes to the checksummed parser).
 """
 
 from __future__ import annotations
@@ -29,7 +37,8 @@ from ..sample import ImuSample
 from ..source import LinkStats
 
 __all__ = ["WitMotionDecoder", "PacedTimestamper", "packet", "command", "MAG_UT_PER_LSB", "RATE_CODES",
-           "BAUD_CODES", "VALID_TYPES"]
+           "BAUD_CODES", "VALID_TYPES", "PROBE_BAUDS", "FACTORY_BAUD", "FACTORY_RATE_HZ", "cycle_bytes",
+           "baud_carries"]
 
 G0_M_S2 = 9.80665
 DEG_TO_RAD = math.pi / 180.0
@@ -41,8 +50,24 @@ MAG_UT_PER_LSB = {2: 0.15, 3: 0.013, 4: 0.058, 5: 0.098, 6: 1.0 / 150.0, 7: 0.02
 RATE_CODES = {0.2: 1, 0.5: 2, 1: 3, 2: 4, 5: 5, 10: 6, 20: 7, 50: 8, 100: 9, 125: 0x0A, 200: 0x0B}
 BAUD_CODES = {4800: 1, 9600: 2, 19200: 3, 38400: 4, 57600: 5, 115200: 6, 230400: 7, 460800: 8, 921600: 9}
 REG_KEY, KEY_UNLOCK, REG_RSW, REG_RRATE, REG_READ, REG_MAGTYPE = 0x69, 0xB588, 0x02, 0x03, 0x27, 0x72
+REG_SAVE, SAVE_PARAM, SAVE_REBOOT, REG_BAUD = 0x00, 0x0000, 0x00FF, 0x04
+FACTORY_BAUD, FACTORY_RATE_HZ = 9600, 10.0
+# Probe order: the factory rate, the USB-enclosed modules' 115200, then the others fastest first
+# (the SDK's AutoScanSensor tries 4800..921600 in ascending order; the two common ones go first here).
+PROBE_BAUDS = (9600, 115200, 230400, 460800, 921600, 57600, 38400, 19200, 4800)
+UART_MARGIN = 1.25  # a rate needs 25 % headroom on the wire (start/stop bits are counted already)
 
 _WORDS = struct.Struct("<4h")
+
+
+def cycle_bytes(rsw: int) -> int:
+    """Bytes per output cycle for an RSW output mask: 11 per enabled packet type (0x50.. = bit 0..)."""
+    return 11 * bin(rsw & 0x7FF).count("1")
+
+
+def baud_carries(baud: int, rate_hz: float, rsw: int) -> bool:
+    """Whether ``baud`` (8N1: 10 bits a byte) carries ``rate_hz`` cycles of ``rsw`` with headroom."""
+    return baud / 10.0 >= UART_MARGIN * rate_hz * cycle_bytes(rsw)
 
 
 def packet(ptype: int, words) -> bytes:
