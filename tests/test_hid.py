@@ -165,7 +165,33 @@ def test_switch_sample_order_with_ramp():
     gz = [s.gyro_rad_s[2] for s in samples]
     t = [s.t_s for s in samples]
     assert all(b > a for a, b in zip(gz, gz[1:])), "IMU samples of a 0x30 report decoded in the wrong order"
-    assert np.allclose(np.diff(t), 0.005, atol=1e-9)
+    # 15 ms reports: 5 ms samples, measured from the (8 ms-quantised) arrival cadence within 3 %
+    assert np.allclose(np.diff(t), 0.005, rtol=0.03)
+
+
+@pytest.mark.parametrize("interval_s", [0.015, 0.011])
+@pytest.mark.parametrize("tick_s", [0.004, 0.005])
+def test_switch_time_axis_follows_the_report_cadence_not_the_timer(interval_s, tick_s):
+    # hid-nintendo saw 15 and 11 ms report intervals; the timer's tick is unknown. The time axis
+    # must follow the cadence (samples interval/3 apart) whatever the timer counts: a driver that
+    # turns timer ticks into 5 ms, or assumes 5 ms samples, is off by 27-36 % on one of these.
+    src = open_emu("switch-pro", const_feed((0, 0, 0.3), (0, 0, G0), duration_s=30.0),
+                   report_interval_s=interval_s, timer_tick_s=tick_s)
+    samples = read_n(src, 4500)
+    t = np.array([s.t_s for s in samples])
+    true_dt = interval_s / 3
+    assert src.stats.dropped_samples == 0 and np.all(np.diff(t) > 0)
+    # the arrivals really are irregular (USB polls every 8 ms): 8 and 16 ms gaps on the host
+    host = np.unique([s.t_host_ns for s in samples]) / 1e9
+    gaps_ms = set(np.round(np.diff(host) * 1000).astype(int))
+    assert {8, 16} <= gaps_ms
+    # steady state (after 2 s): the slope of the time axis is the true one within 0.2 %
+    j = np.arange(len(t))
+    late = t > t[0] + 2.0
+    slope = np.polyfit(j[late], t[late], 1)[0]
+    assert slope == pytest.approx(true_dt, rel=0.002)
+    # and over the whole run (including the first reports timed on the 15 ms prior) within 1 %
+    assert (t[-1] - t[0]) / ((len(t) - 1) * true_dt) == pytest.approx(1.0, abs=0.01)
 
 
 @pytest.mark.parametrize("name,kw,wrap_s", [
@@ -177,8 +203,10 @@ def test_timestamps_monotonic_across_counter_wraps(name, kw, wrap_s):
     src = open_emu(name, const_feed((0, 0, 0), (0, 0, G0)), **kw)
     samples = read_n(src, 1200)
     t = np.array([s.t_s for s in samples])
-    period = 0.005 if name == "switch-pro" else 0.004
-    assert np.allclose(np.diff(t), period, atol=2e-6)  # one counter LSB (5.3 us) at most
+    if name == "switch-pro":  # sample times from the measured cadence (8 ms arrival jitter): 3 %
+        assert np.allclose(np.diff(t), 0.005, rtol=0.03)
+    else:
+        assert np.allclose(np.diff(t), 0.004, atol=2e-6)  # one counter LSB (5.3 us) at most
     assert t[-1] - t[0] > 1.0  # several DS4/Switch wraps, one DualSense wrap
     assert src.stats.dropped_samples == 0
 
@@ -187,7 +215,8 @@ def test_timestamps_monotonic_across_counter_wraps(name, kw, wrap_s):
 def test_reader_falling_behind_counts_dropped_reports(name, pause_s):
     clock = VirtualClock()
     src = open_emu(name, const_feed((0, 0, 0), (0, 0, G0)), clock=clock)
-    before = read_n(src, 30)
+    # the Switch decoder learns the timer's increment per report first (200 reports)
+    before = read_n(src, 600 if name == "switch-pro" else 30)
     clock.sleep(pause_s)  # the reader stalls: hidraw keeps the newest 64 reports
     after = read_n(src, 100)
     lost_reports = src.emulator.queue_overflows
@@ -198,8 +227,10 @@ def test_reader_falling_behind_counts_dropped_reports(name, pause_s):
     assert len(gap) == 1 and gap[0].dropped_before == lost_reports * per_report
     t = np.array([s.t_s for s in before + after])
     assert np.all(np.diff(t) > 0)
-    period = 0.005 if name == "switch-pro" else 0.004
-    assert (gap[0].t_s - t[t < gap[0].t_s][-1]) == pytest.approx(period * (1 + gap[0].dropped_before), abs=1e-5)
+    if name == "switch-pro":  # measured cadence: the gap is right within 0.5 %
+        assert (gap[0].t_s - t[t < gap[0].t_s][-1]) == pytest.approx(0.005 * (1 + gap[0].dropped_before), rel=0.005)
+    else:
+        assert (gap[0].t_s - t[t < gap[0].t_s][-1]) == pytest.approx(0.004 * (1 + gap[0].dropped_before), abs=1e-5)
 
 
 @pytest.mark.parametrize("name,vid_pid", [("ds4", "054C:05C4"), ("dualsense", "054C:0CE6"), ("switch-pro", "057E:2009")])

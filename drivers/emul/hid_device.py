@@ -54,6 +54,11 @@ class FakeHidDevice:
     def feature_report(self, report_id: int) -> bytes | None:
         return None
 
+    def available_s(self, k: int) -> float:
+        """Device time at which report ``k`` (generated at ``k * report_period_s``) can be read;
+        pads polled by the USB host at a coarser interval override this."""
+        return k * self.report_period_s
+
     def handle_output(self, data: bytes) -> None:
         pass
 
@@ -72,7 +77,7 @@ class FakeHidDevice:
         if not self.streaming():
             self._next_k = math.floor(t / self.report_period_s) + 1
             return
-        while self._next_k * self.report_period_s <= t:
+        while self.available_s(self._next_k) <= t:
             k = self._next_k
             self._next_k += 1
             rep = self.make_input_report(k, k * self.report_period_s)
@@ -115,7 +120,7 @@ class FakeHidDevice:
             deadline = self.clock.now_s() + timeout_ms / 1000.0
             while not self._queue:
                 now = self.clock.now_s()
-                due = self.t_power_s + self._next_k * self.report_period_s
+                due = self.t_power_s + self.available_s(self._next_k)
                 if not block and due > deadline:
                     self.clock.sleep(deadline - now)
                     self._produce()

@@ -4,7 +4,9 @@ fake ``hid.device`` that produces the pad's reports from a SensorFeed on an inje
 Emulator options (keyword arguments): ``answer=False`` makes a pad that enumerates but answers no
 feature report, subcommand or input report (the "device not answering" case); ``calibration=`` (PS
 pads, dict as :data:`DS4_FACTORY_CAL`), ``factory_cal=`` / ``user_cal=`` (Switch, 12 s16 words),
-``timestamp_start=`` / ``timer_start=`` (initial counter, to test wrap-around). Other keywords go to
+``timestamp_start=`` / ``timer_start=`` (initial counter, to test wrap-around); Switch timing:
+``report_interval_s=`` (0.015; 0.011 is the other rate hid-nintendo saw), ``usb_poll_s=`` (0.008),
+``timer_tick_s=`` (0.004). Other keywords go to
 :class:`drivers.hid.source.HidPadSource`. The returned source has the fake at ``source.emulator``
 (``source.emulator.unplug()`` simulates pulling the cable).
 """
@@ -21,7 +23,8 @@ from .hid_switch import EmulatedSwitchPro
 
 __all__ = ["open_emulated_hid", "make_emulated_pad"]
 
-_EMULATOR_KW = {"answer", "calibration", "factory_cal", "user_cal", "timestamp_start", "timer_start", "temp_raw"}
+_EMULATOR_KW = {"answer", "calibration", "factory_cal", "user_cal", "timestamp_start", "timer_start", "temp_raw",
+                "report_interval_s", "usb_poll_s", "timer_tick_s"}
 
 
 def make_emulated_pad(name: str, feed: SensorFeed, clock: Clock, **kw: Any):

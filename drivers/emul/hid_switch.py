@@ -6,9 +6,17 @@ by an input 0x21 (ACK bit, echoed id, data); subcommands 0x02 device info, 0x03 
 simple HID by default, 0x30 full with IMU), 0x10 SPI flash read (a 512 KiB flash image, 0xFF when
 blank, factory IMU calibration at 0x6020, optional user calibration with magic at 0x8026), 0x40 IMU
 on/off (off = zeros in the IMU fields; enabling resets the ranges to +-8 g / +-2000 deg/s), 0x41
-sensitivity (changes the raw scale), 0x48 vibration, 0x30 player lights. In mode 0x30 a report goes
-out every 15 ms with three IMU samples 5 ms apart, sample 0 the oldest (dekuNukem; Linux driver),
-and the timer byte counts 5 ms ticks. Values come from the feed in the pad's raw IMU frame.
+sensitivity (changes the raw scale), 0x48 vibration, 0x30 player lights. Values come from the feed
+in the pad's raw IMU frame.
+
+Timing, as the references describe real pads (Linux hid-nintendo.c joycon_parse_imu_report): in mode
+0x30 the pad makes a report every ``report_interval_s`` (15 ms on USB; hid-nintendo also saw 11 ms)
+holding three IMU samples spaced ``report_interval_s / 3`` ("even when sending every 11ms, none of
+the samples are duplicates"), sample 0 the oldest (dekuNukem; hid-nintendo). The USB host picks a
+report up at its next poll (``usb_poll_s`` = 8 ms), so reports arrive irregularly, 8 or 16 ms apart,
+as USB captures show. The timer byte is a free-running counter of ``timer_tick_s`` (default 4 ms,
+deliberately not the 5 ms per sample an earlier driver assumed: hid-nintendo says "it is not
+entirely clear what rate it increments at"), stamped when the report is made.
 """
 
 from __future__ import annotations
@@ -37,11 +45,15 @@ def _s16(v: float) -> int:
 
 class EmulatedSwitchPro(FakeHidDevice):
     report_period_s = 0.015
-    sample_period_s = 0.005
 
     def __init__(self, feed: SensorFeed, clock: Clock | None = None, *, answer: bool = True,
                  factory_cal: tuple[int, ...] = SWITCH_FACTORY_CAL, user_cal: tuple[int, ...] | None = None,
-                 timer_start: int = 0xF0) -> None:
+                 timer_start: int = 0xF0, report_interval_s: float = 0.015, usb_poll_s: float = 0.008,
+                 timer_tick_s: float = 0.004) -> None:
+        self.report_period_s = report_interval_s
+        self.sample_period_s = report_interval_s / 3.0
+        self.usb_poll_s = usb_poll_s
+        self.timer_tick_s = timer_tick_s
         super().__init__(feed, clock, vendor_id=0x057E, product_id=0x2009, manufacturer="Nintendo Co., Ltd.",
                          product="Pro Controller", serial="000000000001", answer=answer)
         self.flash = bytearray(b"\xff" * 0x80000)
@@ -64,7 +76,12 @@ class EmulatedSwitchPro(FakeHidDevice):
         return self.answer and self.usb_forced
 
     def timer(self, t_dev_s: float) -> int:
-        return (self.timer_start + int(round(t_dev_s / self.sample_period_s))) & 0xFF
+        return (self.timer_start + int(t_dev_s / self.timer_tick_s)) & 0xFF
+
+    def available_s(self, k: int) -> float:
+        if not self.usb_poll_s:
+            return k * self.report_period_s
+        return math.ceil(k * self.report_period_s / self.usb_poll_s - 1e-9) * self.usb_poll_s
 
     def _header(self, rid: int, t_dev_s: float) -> bytearray:
         rep = bytearray(64)

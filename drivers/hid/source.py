@@ -97,7 +97,7 @@ class HidPadSource:
         # The USB wireless adapter reports the Bluetooth field order (SDL SDL_hidapi_ps4.c).
         cal = ps.parse_ps_calibration(buf, order="bt" if self.pad.product_id == 0x0BA0 else "usb")
         dec = ps.PsReportDecoder(model, cal, self.stats, subtract_factory_bias=self.subtract_factory_bias)
-        self._decode = lambda rep, host_s: ([s] if (s := dec.decode(rep, host_s)) is not None else [])
+        self._decode = lambda rep, host_s, fresh=True: ([s] if (s := dec.decode(rep, host_s)) is not None else [])
         rad = math.pi / 180.0
         self.info.gyro_range_dps = 2000.0
         self.info.accel_range_g = 32768.0 / ps.ACCEL_LSB_PER_G
@@ -146,6 +146,7 @@ class HidPadSource:
             factory_gyro_bias_rad_s=[b * s * rad for b, s in zip(cal.gyro_offset_lsb, cal.gyro_dps_per_lsb)],
             factory_gyro_bias_subtracted=self.subtract_factory_bias,
             sample_order_oldest_first=sw.SAMPLE_ORDER_OLDEST_FIRST,
+            sample_timing="measured host report interval / 3 (hid-nintendo), not the timer byte",
             body_frame="x forward (away from the holder), y left, z out of the top face")
 
     def _await_first_report(self) -> None:
@@ -157,8 +158,18 @@ class HidPadSource:
                                   "(device not answering)")
             rep = self.transport.read(MAX_REPORT_LEN, left)
             if rep:
-                self.raw.add(rep)
-                self._pending.extend(self._decode(rep, self.clock.now_s()))
+                self._pending.extend(self._decode_burst([rep]))
+
+    def _decode_burst(self, reports: list[bytes]) -> list[ImuSample]:
+        """Decode what one read call drained: only the last report was the newest in the queue, so
+        only its host time is close to its arrival (the Switch decoder measures the cadence on those)."""
+        now = self.clock.now_s()
+        out: list[ImuSample] = []
+        last = len(reports) - 1
+        for i, rep in enumerate(reports):
+            self.raw.add(rep)
+            out.extend(self._decode(rep, now, i == last))
+        return out
 
     # -- stream -------------------------------------------------------------------------------------
     def read(self, timeout_s: float) -> list[ImuSample]:
@@ -166,17 +177,18 @@ class HidPadSource:
             raise DeviceError(f"{self.name}: read before open")
         out, self._pending = self._pending, []
         t = self.transport
+        burst: list[bytes] = []
         if not out:
             rep = t.read(MAX_REPORT_LEN, max(timeout_s, 0.0))
             if rep:
-                self.raw.add(rep)
-                out.extend(self._decode(rep, self.clock.now_s()))
+                burst.append(rep)
         for _ in range(MAX_REPORTS_PER_READ):  # drain what is queued, without waiting
             rep = t.read(MAX_REPORT_LEN, 0)
             if not rep:
                 break
-            self.raw.add(rep)
-            out.extend(self._decode(rep, self.clock.now_s()))
+            burst.append(rep)
+        if burst:
+            out.extend(self._decode_burst(burst))
         return out
 
     def close(self) -> None:

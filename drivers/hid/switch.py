@@ -7,10 +7,19 @@ Body frame ``b`` = the raw IMU axes (no remap; SDL remaps these to its own conve
 (-y, z, -x)): x forward (away from the holder, towards the shoulder buttons), y to the pad's left,
 z out of the top face (a pad lying flat reads accel ``(0, 0, +9.81)``). Right-handed. No magnetometer.
 
-Timing: a 0x30 report carries three IMU samples 5 ms apart; ``SAMPLE_ORDER_OLDEST_FIRST`` follows
-dekuNukem and the Linux driver (sample 0 oldest; SDL disagrees, devices.md 13.4: verify on a pad).
-Sample times come from the report's ``timer`` byte (byte 1), unwrapped; ``TIMER_TICK_S`` is an
-assumption (one tick per IMU sample period), so the newest sample of a report is at the timer value.
+Timing (the references' way, not the report's timer byte): a 0x30 report carries three IMU samples,
+sample 0 the oldest (``SAMPLE_ORDER_OLDEST_FIRST``: Linux hid-nintendo.c joycon_parse_imu_report
+submits i = 0, 1, 2 with increasing timestamps; dekuNukem imu_sensor_notes agrees; SDL
+SDL_hidapi_switch.c HandleFullControllerState gives imuState[2] the earliest timestamp, so it
+disagrees: verify on a pad). The samples are spaced by the *measured* host report interval / 3:
+hid-nintendo ignores the timer byte ("it is not entirely clear what rate it increments at or if
+it varies based on packet push rate") and spaces samples at its average report delta / 3, having
+seen 15 ms and 11 ms report intervals on Pro Controllers (so 5 ms or 3.7 ms between samples); SDL
+averages the host interval over 1000 samples. Here the report interval is the cumulative mean of
+the host arrival times of *fresh* reports (read with the queue drained, so a burst read after a
+stall does not compress it) since the start of the run, re-anchored after a gap. The timer byte is
+used only to locate lost reports, in units of its own learned increment per report, and only when
+the host gap agrees.
 
 Gyro output is raw (scale from the SPI calibration, factory offset kept in ``DeviceInfo.extra`` and
 subtracted only on request), as for the PlayStation pads.
@@ -25,11 +34,10 @@ from dataclasses import dataclass
 from ..errors import DeviceError
 from ..sample import ImuSample
 from ..source import LinkStats
-from .timestamps import CounterUnwrapper
 
 __all__ = [
     "SwitchCalibration", "parse_switch_calibration", "DEFAULT_SWITCH_CALIBRATION", "SwitchReportDecoder",
-    "SwitchProtocol", "SAMPLE_ORDER_OLDEST_FIRST", "TIMER_TICK_S", "SAMPLE_PERIOD_S",
+    "SwitchProtocol", "SAMPLE_ORDER_OLDEST_FIRST", "DEFAULT_REPORT_PERIOD_S", "SAMPLE_PERIOD_S",
     "GYRO_RANGE_CODES", "ACCEL_RANGE_CODES", "FACTORY_IMU_CAL_ADDR", "USER_IMU_CAL_MAGIC_ADDR",
     "USER_IMU_CAL_ADDR", "NEUTRAL_RUMBLE",
 ]
@@ -38,8 +46,14 @@ G0_M_S2 = 9.80665
 DEG_TO_RAD = math.pi / 180.0
 
 SAMPLE_ORDER_OLDEST_FIRST = True
-SAMPLE_PERIOD_S = 0.005
-TIMER_TICK_S = 0.005
+SAMPLES_PER_REPORT = 3
+# Prior report interval until enough reports were measured (hid-nintendo JC_IMU_DFLT_AVG_DELTA_MS 15).
+DEFAULT_REPORT_PERIOD_S = 0.015
+SAMPLE_PERIOD_S = DEFAULT_REPORT_PERIOD_S / SAMPLES_PER_REPORT  # nominal; the decoder measures the real one
+# Reports between the anchor and a fresh report before the measured interval replaces the prior:
+# with the 8 ms USB poll jitter of the arrival times the first estimate is within 8 ms / (20 * 15 ms) ~ 3 %,
+# and it improves as 1/N (the whole run is the average).
+MIN_REPORTS_FOR_PERIOD = 20
 REPORT_LEN = 64  # USB input/output reports are padded to 64 bytes (SDL k_unSwitchUSBPacketLength)
 
 FACTORY_IMU_CAL_ADDR = 0x6020
@@ -115,26 +129,79 @@ _IMU3 = struct.Struct("<18h")
 class SwitchReportDecoder:
     """Pure decoder of one 0x30 input report into three :class:`ImuSample`s (oldest first).
 
-    Counts in ``stats``: wrong ID / short report -> ``framing_errors``; a repeated timer value
-    (duplicated report) -> ``framing_errors``; a timer gap of more than one report -> the missing
-    IMU samples in ``dropped_samples`` and ``dropped_before``. Other report IDs (0x21 subcommand
-    replies, 0x81 USB replies) are not errors: they are ignored and return ``[]``.
+    Sample times: a device-time accumulator advanced by one measured report interval per report
+    (hid-nintendo joycon_parse_imu_report adds its average report delta per report and spaces the
+    samples by delta / 3); ``report_period_s`` is the current estimate. Counts in ``stats``: wrong ID
+    / short report -> ``framing_errors``; a repeated timer value (duplicated report) ->
+    ``framing_errors``; lost reports (timer jump of k learned increments that the host gap allows)
+    -> ``3 (k - 1)`` in ``dropped_samples`` and ``dropped_before``, and the time axis skips them.
+    Other report IDs (0x21 subcommand replies, 0x81 USB replies, 0x3F simple reports) are not
+    errors: they are ignored and return ``[]``.
     """
 
     def __init__(self, calibration: SwitchCalibration, stats: LinkStats, *, gyro_range_dps: float = 2000.0,
                  accel_range_g: float = 8.0, subtract_factory_bias: bool = False) -> None:
         self.calibration = calibration
         self.stats = stats
-        self._unwrap = CounterUnwrapper(256, TIMER_TICK_S, margin_s=0.02)
         kg = gyro_range_dps / 2000.0 * DEG_TO_RAD
         ka = accel_range_g / 8.0 * G0_M_S2
         self._kg = tuple(s * kg for s in calibration.gyro_dps_per_lsb)
         self._ka = tuple(s * ka for s in calibration.accel_g_per_lsb)
         self._bg = calibration.gyro_offset_lsb if subtract_factory_bias else (0, 0, 0)
-        self._samples_per_tick = SAMPLE_PERIOD_S / TIMER_TICK_S
         self._seq = 0
+        self.report_period_s = DEFAULT_REPORT_PERIOD_S
+        self.period_measured = False
+        self._t_newest: float | None = None  # device time of the newest sample of the last report
+        self._timer = 0
+        self._host_prev = 0.0
+        self._n = 0  # reports (received + lost) since the first
+        self._anchor: tuple[int, float] | None = None  # (report number, host time) of a fresh report
+        self._ticks_per_report: float | None = None  # learned mean timer increment per report
+        self._first_increments: list[int] = []
+        self._tick_sum = 0
+        self._tick_count = 0
 
-    def decode(self, buf: bytes, host_s: float) -> list[ImuSample]:
+    @property
+    def sample_period_s(self) -> float:
+        return self.report_period_s / SAMPLES_PER_REPORT
+
+    def _lost_reports(self, delta_ticks: int, host_gap_s: float) -> int:
+        """Reports lost before this one: the timer jump in learned increments, with the whole
+        8-bit wraps the host gap says were hidden (floor: a queued report makes the host gap longer,
+        never shorter). 0 when the timer is not learned yet or the host gap is too short for it."""
+        kappa = self._ticks_per_report
+        if kappa is None:
+            return 0
+        host_reports = host_gap_s / self.report_period_s
+        reports = delta_ticks / kappa
+        wrap_reports = 256.0 / kappa
+        if host_reports + 1.0 >= wrap_reports:  # the host gap is long enough to hide whole wraps
+            reports += math.floor((host_reports + 1.0 - reports) / wrap_reports) * wrap_reports
+        if reports <= 1.5:  # hid-nintendo: dropped_threshold = avg_delta * 3 / 2
+            return 0
+        if reports > host_reports + 1.0:
+            return 0  # no time for those losses on the host: a corrupt timer, not a gap
+        return max(0, round(reports) - 1)
+
+    def _learn_ticks(self, delta_ticks: int) -> None:
+        """Mean timer increment per report over the normal reports so far (exact to 1/N for any
+        constant tick rate; the first 8 only seed it, so one odd increment cannot)."""
+        kappa = self._ticks_per_report
+        if kappa is None:
+            self._first_increments.append(delta_ticks)
+            if len(self._first_increments) >= 8:
+                median = sorted(self._first_increments)[4]
+                kept = [d for d in self._first_increments if 0.5 * median <= d <= 1.5 * median]
+                self._tick_sum, self._tick_count = sum(kept), len(kept)
+                self._ticks_per_report = self._tick_sum / self._tick_count
+        elif 0.5 * kappa <= delta_ticks <= 1.5 * kappa:
+            self._tick_sum += delta_ticks
+            self._tick_count += 1
+            self._ticks_per_report = self._tick_sum / self._tick_count
+
+    def decode(self, buf: bytes, host_s: float, fresh: bool = True) -> list[ImuSample]:
+        """``fresh``: the report was the newest queued one when read (the source passes False for
+        the older reports of a burst), so its host time is close to its arrival time."""
         if not buf or buf[0] != 0x30:
             if buf and buf[0] in (0x21, 0x81, 0x3F):
                 return []
@@ -143,25 +210,46 @@ class SwitchReportDecoder:
         if len(buf) < 49:
             self.stats.framing_errors += 1
             return []
-        first = self._unwrap._ticks is None
-        t_newest, delta = self._unwrap.update(buf[1], host_s)
-        dropped = 0
-        if not first:
-            if delta == 0:
+        timer = buf[1]
+        lost = 0
+        if self._t_newest is None:
+            self._t_newest = 0.0
+            self._n = 0
+        else:
+            delta_ticks = (timer - self._timer) % 256
+            if delta_ticks == 0:
                 self.stats.framing_errors += 1
                 return []
-            dropped = max(0, round(delta * self._samples_per_tick) - 3)
-            self.stats.dropped_samples += dropped
+            lost = self._lost_reports(delta_ticks, host_s - self._host_prev)
+            if lost:
+                self._anchor = None  # re-anchor the interval measurement after a gap
+            else:
+                self._learn_ticks(delta_ticks)
+            self._n += 1 + lost
+        self._timer, self._host_prev = timer, host_s
+        if fresh:
+            if self._anchor is None:
+                self._anchor = (self._n, host_s)
+            elif self._n - self._anchor[0] >= MIN_REPORTS_FOR_PERIOD:
+                period = (host_s - self._anchor[1]) / (self._n - self._anchor[0])
+                if 0.002 < period < 0.1:  # a host clock step would give nonsense: keep the last value
+                    self.report_period_s = period
+                    self.period_measured = True
+        if self._n:
+            self._t_newest += (1 + lost) * self.report_period_s
+        dropped = SAMPLES_PER_REPORT * lost
+        self.stats.dropped_samples += dropped
         v = _IMU3.unpack_from(buf, 13)
         kg, ka, bg = self._kg, self._ka, self._bg
         order = (0, 1, 2) if SAMPLE_ORDER_OLDEST_FIRST else (2, 1, 0)
         host_ns = int(host_s * 1e9)
+        dt = self.sample_period_s
         out = []
         for n, i in enumerate(order):  # n = 0 oldest
             o = 6 * i
             self._seq += 1
             out.append(ImuSample(
-                t_s=t_newest - (2 - n) * SAMPLE_PERIOD_S,
+                t_s=self._t_newest - (2 - n) * dt,
                 gyro_rad_s=((v[o + 3] - bg[0]) * kg[0], (v[o + 4] - bg[1]) * kg[1], (v[o + 5] - bg[2]) * kg[2]),
                 accel_m_s2=(v[o] * ka[0], v[o + 1] * ka[1], v[o + 2] * ka[2]),
                 mag_uT=None, temp_C=None, t_host_ns=host_ns, seq=self._seq,
