@@ -30,6 +30,8 @@ from typing import Any
 
 from drivers.errors import InputFormatError, RecordingError
 
+from .version import gyrocal_version
+
 __all__ = ["CalibrationStore", "device_id"]
 
 DEG = math.pi / 180.0
@@ -65,8 +67,6 @@ class CalibrationStore:
 
     def save(self, info, state, inject_dps=(0.0, 0.0, 0.0)) -> Path:
         """Store ``state``'s bias (minus ``inject_dps``) for the device ``info``; returns the file."""
-        from .recorder import gyrocal_version
-
         bias = [float(b) - float(i) * DEG for b, i in zip(state.gyro_bias_rad_s, inject_dps)]
         doc = {
             "format": "gyrocal-calibration", "version": 1, "device_id": device_id(info),

@@ -1,4 +1,4 @@
-"""The gyrocal command line. Each command lives in its own module ``app.cmd_<name>``."""
+"""The gyrocal command line. Each command lives in its own module ``app.commands.<name>``."""
 
 from __future__ import annotations
 
@@ -27,9 +27,9 @@ def main(argv: list[str] | None = None) -> int:
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for name, help_text in COMMANDS.items():
         try:
-            module = importlib.import_module(f"app.cmd_{name}")
+            module = importlib.import_module(f"app.commands.{name}")
         except ModuleNotFoundError as err:
-            if err.name != f"app.cmd_{name}":
+            if err.name != f"app.commands.{name}":
                 raise
             continue
         p = sub.add_parser(name, help=help_text, description=help_text)

@@ -6,17 +6,18 @@ Wired the way python-can wires a bus to listeners through a ``Notifier``::
                      |
                      +--> bounded queue --(calibrator thread)--> Calibrator.push -> on_state(state)
 
-Listener callbacks run on the pipeline's threads and must return quickly. A listener that does real
-work (disk, network) owns a thread and a queue: ``ThreadedListener`` is that wrapper (unbounded but
-monitored queue: the recorder never drops data); the view keeps only the newest state and drops
-frames. If the calibrator itself falls behind, batches are dropped *for the calibrator only* (counted
-in ``PipelineStats.calibrator_dropped_batches``); the sampling thread never waits on anyone.
+Listeners (``app.listener``) run on the pipeline's threads and must return quickly. A listener
+that does real work (disk, network) owns a thread and a queue: ``ThreadedListener`` is that wrapper
+(unbounded but monitored queue: the recorder never drops data); the view keeps only the newest
+state and drops frames. If the calibrator itself falls behind, batches are dropped *for the
+calibrator only* (counted in ``PipelineStats.calibrator_dropped_batches``); the sampling thread
+never waits on anyone. The estimates CSV writer, the recorder and the view are in their own
+modules, above this one; ``python -m benchmarks.pipeline_bench`` measures it at full speed.
 """
 
 from __future__ import annotations
 
 import math
-import os
 import queue
 import threading
 import time
@@ -30,105 +31,11 @@ from drivers.sample import ImuSample
 from estimator.calibrator import Calibrator, CalibratorConfig
 from estimator.types import CalibrationState
 
-__all__ = [
-    "Listener", "ListenerHub", "ThreadedListener", "Pipeline", "PipelineStats", "samples_to_arrays",
-    "emulator_feed", "open_device", "EstimatesCsvWriter", "format_estimate_row",
-]
+from .listener import Listener, ListenerHub
+
+__all__ = ["Pipeline", "PipelineStats", "run_until", "samples_to_arrays", "emulator_feed", "open_device"]
 
 DEG = math.pi / 180.0
-
-
-class Listener:
-    """Base class of pipeline listeners (python-can ``Listener`` style). Override what you need."""
-
-    def on_samples(self, samples: list[ImuSample]) -> None:
-        """Raw decoded samples, on the source thread, in arrival order. Return quickly."""
-
-    def on_state(self, state: CalibrationState) -> None:
-        """One calibrator epoch, on the calibrator thread. Return quickly."""
-
-    def on_raw(self, kind: str, frames: list[tuple[int, bytes]]) -> None:
-        """Raw device frames as read off the transport (``drivers.raw.RawTap``): ``kind`` names the
-        framing, each frame is (host receive time ns, bytes). On the source thread. Return quickly."""
-
-    def on_annotation(self, kind: str, payload: dict[str, Any]) -> None:
-        """A user annotation (e.g. ``"reference"``: a marked static period), from a control thread."""
-
-    def on_error(self, exc: BaseException) -> None:
-        """The source or the calibrator failed; the pipeline is stopping."""
-
-    def stop(self) -> None:
-        """The pipeline has stopped: flush and release resources."""
-
-
-class ThreadedListener(Listener):
-    """Runs ``inner``'s callbacks on its own thread behind an unbounded queue (never drops).
-
-    ``backlog`` is the number of queued items (monitored: shown in the status, high-water mark kept
-    in ``max_backlog``). ``stop()`` drains the queue, then calls ``inner.stop()``.
-    """
-
-    def __init__(self, inner: Listener, name: str = "listener") -> None:
-        self.inner = inner
-        self._q: queue.SimpleQueue = queue.SimpleQueue()
-        self.max_backlog = 0
-        self.error: BaseException | None = None
-        self._thread = threading.Thread(target=self._run, name=f"gyrocal-{name}", daemon=True)
-        self._thread.start()
-
-    @property
-    def backlog(self) -> int:
-        return self._q.qsize()
-
-    def _put(self, item) -> None:
-        self._q.put(item)
-        n = self._q.qsize()
-        if n > self.max_backlog:
-            self.max_backlog = n
-
-    def on_samples(self, samples):
-        self._put(("s", samples))
-
-    def on_state(self, state):
-        self._put(("e", state))
-
-    def on_raw(self, kind, frames):
-        self._put(("r", (kind, frames)))
-
-    def on_annotation(self, kind, payload):
-        self._put(("a", (kind, payload)))
-
-    def on_error(self, exc):
-        self._put(("x", exc))
-
-    def stop(self) -> None:
-        self._put(None)
-        self._thread.join()
-        self.inner.stop()
-        if self.error is not None:
-            raise self.error
-
-    def _run(self) -> None:
-        while True:
-            item = self._q.get()
-            if item is None:
-                return
-            if self.error is not None:
-                continue  # keep draining; the error is reported at stop()
-            kind, payload = item
-            try:
-                if kind == "s":
-                    self.inner.on_samples(payload)
-                elif kind == "e":
-                    self.inner.on_state(payload)
-                elif kind == "r":
-                    self.inner.on_raw(*payload)
-                elif kind == "a":
-                    self.inner.on_annotation(*payload)
-                else:
-                    self.inner.on_error(payload)
-            except BaseException as exc:  # noqa: BLE001 - reported to the owner at stop()
-                self.error = exc
 
 
 def samples_to_arrays(samples: list[ImuSample]):
@@ -158,32 +65,6 @@ def run_until(done: threading.Event, stop: Callable[[], None], duration_s: float
             done.wait(left)
     finally:
         stop()
-
-
-class ListenerHub:
-    """What a pipeline and a replay player share: their listeners, user annotations to them, and
-    handing calibrator epochs out (counted in ``stats.epochs``; the newest kept in ``last_state``).
-    Subclasses set ``listeners``, ``stats`` and ``last_state``."""
-
-    listeners: list[Listener]
-
-    def add_listener(self, listener: Listener) -> None:
-        self.listeners.append(listener)
-
-    def remove_listener(self, listener: Listener) -> None:
-        self.listeners = [x for x in self.listeners if x is not listener]
-
-    def annotate(self, kind: str, payload: dict[str, Any]) -> None:
-        """Hand a user annotation to every listener (the recorder writes it to ``/annotations``)."""
-        for lis in list(self.listeners):
-            lis.on_annotation(kind, payload)
-
-    def _emit(self, states: list[CalibrationState]) -> None:
-        for s in states:
-            self.stats.epochs += 1
-            self.last_state = s
-            for lis in self.listeners:
-                lis.on_state(s)
 
 
 @dataclass
@@ -404,40 +285,6 @@ class Pipeline(ListenerHub):
             self._done.set()
 
 
-# ------------------------------------------------------------------ estimates CSV (live)
-def format_estimate_row(s: CalibrationState) -> str:
-    """One row in ``app.replay.ESTIMATE_COLUMNS`` layout, formatted as ``write_estimates_csv`` does."""
-    b, sg, sc, p = s.gyro_bias_rad_s, s.gyro_bias_sigma_rad_s, s.gyro_scale, s.published
-    return (f"{float(s.t_s)!r},{float(b[0])!r},{float(b[1])!r},{float(b[2])!r},"
-            f"{float(sg[0])!r},{float(sg[1])!r},{float(sg[2])!r},"
-            f"{float(sc[0])!r},{float(sc[1])!r},{float(sc[2])!r},{int(p[0])},{int(p[1])},{int(p[2])},"
-            f"{s.motion},{'+'.join(s.active)},{int(s.mag_calibrated)}\n")
-
-
-class EstimatesCsvWriter(Listener):
-    """Writes every calibrator epoch to an estimates CSV (the replay layout). Wrap it in a
-    ``ThreadedListener`` so that the disk never stalls the calibrator."""
-
-    def __init__(self, path) -> None:
-        from .replay import ESTIMATE_COLUMNS
-
-        self.path = path
-        try:
-            self._f = open(path, "w", encoding="utf-8", newline="\n")
-        except OSError as err:
-            raise GyrocalError(f"{path}: cannot write estimates ({err.strerror or err})") from err
-        self._f.write(",".join(ESTIMATE_COLUMNS) + "\n")
-        self.rows = 0
-
-    def on_state(self, state: CalibrationState) -> None:
-        self._f.write(format_estimate_row(state))
-        self.rows += 1
-
-    def stop(self) -> None:
-        if not self._f.closed:
-            self._f.close()
-
-
 # ------------------------------------------------------------------ devices
 def emulator_feed(context: str = "mixed", duration_s: float = 600.0, seed: int = 1, rate_hz: float = 200.0):
     """An ``ArrayFeed`` over a simulated walk (``estimator.sim``), for ``emu:NAME`` devices.
@@ -466,77 +313,3 @@ def open_device(uri: str, *, context: str = "mixed", duration_s: float | None = 
         feed, meta = emulator_feed(context, (duration_s or 300.0) + 5.0, seed)
         kw.setdefault("feed", feed)
     return open_source(uri, **kw), meta
-
-
-# ------------------------------------------------------------------ benchmark
-def benchmark(device: str = "emu:mpu6050", seconds: float = 10.0, *, view: bool = False,
-              record: str | None = None, realtime: bool = False) -> dict[str, float]:
-    """Run a device at full speed (emulators on a virtual clock) and print throughput, calibrator
-    queue and RSS every second: ``python -m app.pipeline [DEVICE] [SECONDS] [--view] [--record F]
-    [--realtime]`` (``--realtime``: emulators at their real rate, to measure the CPU cost of a live run).
-
-    At full speed the calibrator (about 4k samples/s on one core) cannot keep up with an emulator:
-    the pipeline then skips batches for the calibrator only (counted), never for the recorder."""
-    import resource
-
-    from drivers.clock import VirtualClock
-
-    kw: dict[str, Any] = {}
-    if device.startswith("emu:") and not realtime:
-        kw = {"realtime": False} if device == "emu:bridge" else {"clock": VirtualClock()}
-    src, _ = open_device(device, duration_s=600.0, **kw)
-    pipe = Pipeline(src)
-    bench_view = None
-    if view:
-        from .view import BenchView
-
-        bench_view = BenchView(pipe, port=0)
-    if record:
-        from .recorder import McapRecorder
-
-        pipe.add_listener(ThreadedListener(McapRecorder(record, source=src), "recorder"))
-    t0 = time.monotonic()
-    c0 = time.process_time()
-    pipe.start()
-    last = (0, 0)
-    rows = []
-    while time.monotonic() - t0 < seconds and not pipe.wait(1.0):
-        st = pipe.stats
-        rss = rss_mb()
-        rows.append((time.monotonic() - t0, st.samples - last[0], st.epochs - last[1], rss))
-        last = (st.samples, st.epochs)
-        print(f"t={rows[-1][0]:5.1f} s  samples/s={rows[-1][1]:7d}  epochs/s={rows[-1][2]:5d}  "
-              f"queue={pipe._q.qsize()} batches  latency={st.last_latency_s * 1e3:.1f} ms  "
-              f"skipped batches={st.calibrator_dropped_batches}  RSS={rss:.1f} MB", flush=True)
-    pipe.stop()
-    if bench_view is not None:
-        bench_view.close()
-    el = time.monotonic() - t0
-    cpu = time.process_time() - c0
-    out = {"samples_per_s": pipe.stats.samples / el, "epochs_per_s": pipe.stats.epochs / el,
-           "cpu_fraction": cpu / el, "rss_mb": rss_mb(),
-           "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}
-    print(" ".join(f"{k}={v:.3g}" for k, v in out.items()))
-    return out
-
-
-def rss_mb() -> float:
-    """This process's resident memory in MB (Linux ``/proc``; NaN elsewhere)."""
-    try:
-        with open("/proc/self/statm") as f:
-            return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2**20
-    except (OSError, ValueError):
-        return math.nan
-
-
-if __name__ == "__main__":  # pragma: no cover - benchmark entry point
-    import argparse
-
-    ap = argparse.ArgumentParser(description=benchmark.__doc__)
-    ap.add_argument("device", nargs="?", default="emu:mpu6050")
-    ap.add_argument("seconds", nargs="?", type=float, default=10.0)
-    ap.add_argument("--view", action="store_true")
-    ap.add_argument("--record")
-    ap.add_argument("--realtime", action="store_true")
-    a = ap.parse_args()
-    benchmark(a.device, a.seconds, view=a.view, record=a.record, realtime=a.realtime)

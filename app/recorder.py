@@ -35,11 +35,12 @@ from drivers.errors import InputFormatError, RecordingError
 from drivers.sample import ImuSample
 
 from .io.recording import Recording
-from .pipeline import Listener
+from .listener import Listener
+from .version import gyrocal_version
 
 __all__ = [
     "McapRecorder", "read_recording_mcap", "read_raw_frames", "recover_mcap", "write_recording_mcap",
-    "default_recording_path", "SAMPLE_STRUCT", "CHUNK_SIZE", "gyrocal_version",
+    "default_recording_path", "SAMPLE_STRUCT", "CHUNK_SIZE",
 ]
 
 CHUNK_SIZE = 32 * 1024
@@ -55,15 +56,6 @@ TOPIC_LINK = "/link/stats"
 TOPIC_RAW = "/device/raw"
 TOPIC_ANNOTATIONS = "/annotations"
 _NAN3 = (math.nan, math.nan, math.nan)
-
-
-def gyrocal_version() -> str:
-    try:
-        from importlib.metadata import version
-
-        return version("gyrocal")
-    except Exception:  # noqa: BLE001 - not installed as a distribution
-        return "0.1.0"
 
 
 def default_recording_path(device: str, context: str | None = None, folder: str | Path = "recordings",

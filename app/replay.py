@@ -15,7 +15,7 @@ from estimator.types import CalibrationState
 
 from .io.recording import Recording
 
-__all__ = ["ReplayResult", "replay_recording", "parse_dps_triplet", "ESTIMATE_COLUMNS", "write_estimates_csv"]
+__all__ = ["ReplayResult", "replay_recording", "replay_summary", "parse_dps_triplet"]
 
 DEG = math.pi / 180.0
 
@@ -125,22 +125,23 @@ def replay_recording(
     return res
 
 
-ESTIMATE_COLUMNS = [
-    "t", "bias_x", "bias_y", "bias_z", "sigma_x", "sigma_y", "sigma_z",
-    "scale_x", "scale_y", "scale_z", "published_x", "published_y", "published_z",
-    "motion", "active", "mag_calibrated",
-]
-
-
-def write_estimates_csv(path, res: ReplayResult) -> None:
-    """The estimates CSV contract (design.md): rad/s, one row per epoch (20 per second of data)."""
-    with open(path, "w", encoding="utf-8", newline="\n") as f:
-        f.write(",".join(ESTIMATE_COLUMNS) + "\n")
-        t = res.t_s.tolist()
-        b, sg, sc, p = res.bias_rad_s.tolist(), res.sigma_rad_s.tolist(), res.scale.tolist(), res.published.tolist()
-        for k in range(len(t)):
-            f.write(
-                f"{t[k]!r},{b[k][0]!r},{b[k][1]!r},{b[k][2]!r},{sg[k][0]!r},{sg[k][1]!r},{sg[k][2]!r},"
-                f"{sc[k][0]!r},{sc[k][1]!r},{sc[k][2]!r},{int(p[k][0])},{int(p[k][1])},{int(p[k][2])},"
-                f"{res.motion[k]},{res.active[k]},{int(res.mag_calibrated[k])}\n"
-            )
+def replay_summary(res: ReplayResult) -> dict:
+    """The figures of a replay as plain JSON values (deg/s): ``replay --report``, the validate report."""
+    last = res.last_state
+    return {
+        "samples": res.samples,
+        "duration_s": float(res.t_s[-1] - res.t_s[0]) if res.t_s.size else 0.0,
+        "samples_per_s": res.samples_per_s,
+        "injected_gyro_bias_dps": list(res.injected_dps),
+        "final_gyro_bias_dps": (res.bias_rad_s[-1] / DEG).tolist(),
+        "final_sigma_dps": (res.sigma_rad_s[-1] / DEG).tolist(),
+        "published": res.published[-1].tolist(),
+        "published_gyro_bias_dps": (res.published_bias_rad_s[-1] / DEG).tolist(),
+        "gyro_scale": res.scale[-1].tolist(),
+        "mag_calibrated": bool(res.mag_calibrated[-1]),
+        "mag_hard_iron_uT": list(last.mag_hard_iron_uT) if last and last.mag_hard_iron_uT else None,
+        "motion_fraction": {m: res.motion.count(m) / len(res.motion) for m in sorted(set(res.motion))},
+        "updates_accepted": dict(res.accepted),
+        "updates_rejected": dict(res.rejected),
+        "reject_reasons": dict(res.reject_reasons),
+    }

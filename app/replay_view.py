@@ -25,7 +25,8 @@ from drivers.source import DeviceInfo, LinkStats
 from estimator.calibrator import Calibrator, CalibratorConfig
 
 from .io.recording import Recording
-from .pipeline import Listener, ListenerHub, PipelineStats, run_until
+from .listener import Listener, ListenerHub
+from .pipeline import PipelineStats, run_until
 
 __all__ = ["ReplayPlayer", "run_replay_view"]
 
@@ -267,7 +268,7 @@ def run_replay_view(args, rec: Recording, config: CalibratorConfig | None) -> in
 
     from drivers.errors import GyrocalError
 
-    from .cmd_live import _StopFlag
+    from .session import StopFlag
     from .view import BenchView, announce, parse_speed
 
     try:
@@ -275,7 +276,7 @@ def run_replay_view(args, rec: Recording, config: CalibratorConfig | None) -> in
                               inject_gyro_bias_dps=args.inject_gyro_bias_dps, name=str(args.input))
     except ValueError as err:
         raise GyrocalError(f"{args.input}: {err}") from None
-    stop = _StopFlag()
+    stop = StopFlag()
     view = BenchView(replay=player, host=getattr(args, "host", "127.0.0.1"), port=getattr(args, "port", 8080),
                      context=(rec.meta or {}).get("context"))
     player.start()

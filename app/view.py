@@ -37,7 +37,8 @@ import numpy as np
 
 from estimator.types import CONSTRAINTS, MOTION_STATES, CalibrationState
 
-from .pipeline import Listener, Pipeline, ThreadedListener
+from .listener import Listener, ThreadedListener
+from .pipeline import Pipeline
 
 __all__ = ["q_viser_from_q_nb", "ViewModel", "BenchView", "run_view_app", "CONSTRAINT_LABELS",
            "ReferenceMarker"]
@@ -790,7 +791,7 @@ def run_view_app(args, *, device: str | None = None, built=None) -> int:
     ``built``: (pipeline, recorder, estimates_writer, sim_meta) made by the caller (the demo's own
     feed); default ``cmd_live.build_pipeline(args)``. The first stdout line is JSON
     ``{"url": ..., "port": ...}`` (for scripts and tests)."""
-    from .cmd_live import _StopFlag, build_pipeline, summary_lines
+    from .session import StopFlag as _StopFlag, build_pipeline, summary_lines
 
     if built is None:
         built = build_pipeline(args, record_path=getattr(args, "record", None))

@@ -146,7 +146,7 @@ def real_recordings():
 
 
 def anchors_table() -> None:
-    from app.cmd_compare import compare_recording
+    from app.commands.compare import compare_recording
     from app.io import load_recording
 
     print("\nReal recordings: RMS of each method's estimate over the last 60 s against the reference "

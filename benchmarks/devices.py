@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from app.pipeline import Listener
+from app.listener import Listener
 
 DEG = math.pi / 180.0
 INJECT_DPS = (3.0, -3.0, 3.0)

@@ -31,7 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
-from app.pipeline import rss_mb
+from .pipeline_bench import rss_mb
 
 CHROMIUM = "/usr/bin/chromium"
 FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
@@ -91,7 +91,7 @@ def _wire_probe(port: int, seconds: float) -> list[tuple[float, int]]:
 
 
 def _stamps(capacity: int = 2_000_000):
-    from app.pipeline import Listener
+    from app.listener import Listener
 
     class _Stamps(Listener):
         """Keeps (t_s, t_host_ns) of every sample (preallocated, no per-sample objects)."""
@@ -114,7 +114,7 @@ def _stamps(capacity: int = 2_000_000):
 
 
 def _pipeline(realtime: bool, seconds: float, still_s: float = 5.0):
-    from app.cmd_demo import standing_start_feed
+    from app.commands.demo import standing_start_feed
     from app.pipeline import Pipeline
     from drivers.registry import open_source
 

@@ -44,7 +44,7 @@ def test_replay_gyro_scale_option_reaches_the_filter(walk_csv, tmp_path):
     import argparse
     import json
 
-    from app.cmd_replay import add_calibrator_arguments
+    from app.commands.args import add_calibrator_arguments
     from estimator.calibrator import SCALE_MODES
 
     parser = argparse.ArgumentParser()
@@ -159,7 +159,7 @@ def test_convert_refuses_an_unknown_output_suffix(walk_csv, tmp_path, capsys):
 def test_latitude_option_reaches_the_calibrator_and_is_checked(walk_csv, capsys):
     import argparse
 
-    from app.cmd_replay import config_from_args
+    from app.commands.args import config_from_args
 
     cfg = config_from_args(argparse.Namespace(accel_coupling="tight", no_mag=False, latitude=-33.9))
     assert cfg.latitude_deg == -33.9

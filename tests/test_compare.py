@@ -131,7 +131,7 @@ def test_missing_extra_names_the_methods_and_the_install(walk, tmp_path, capsys,
 
 @pytest.mark.skipif(not TYREX.is_dir(), reason="shared Tyrex data not present")
 def test_compare_recording_on_a_tyrex_walk_includes_android():
-    from app.cmd_compare import compare_recording
+    from app.commands.compare import compare_recording
     from app.io import load_recording
 
     rec = load_recording(TYREX / "Thibaud_Nexus5_NoDist_Phoning")

@@ -3,7 +3,7 @@
 import io
 
 from app.cli import main
-from app.cmd_devices import list_hid_pads, render
+from app.commands.devices import list_hid_pads, render
 
 
 def test_devices_command_runs_and_says_none_found(capsys):

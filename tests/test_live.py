@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from app.cli import main
-from app.replay import ESTIMATE_COLUMNS
+from app.estimates import ESTIMATE_COLUMNS
 
 ROOT = Path(__file__).resolve().parents[1]
 

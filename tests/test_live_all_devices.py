@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from app.cli import main
-from app.replay import ESTIMATE_COLUMNS
+from app.estimates import ESTIMATE_COLUMNS
 from drivers.registry import EMULATORS
 
 CONTRACT = ["t", "bias_x", "bias_y", "bias_z", "sigma_x", "sigma_y", "sigma_z"]  # design.md

@@ -9,7 +9,8 @@ import time
 import numpy as np
 import pytest
 
-from app.pipeline import Listener, Pipeline, ThreadedListener, open_device, samples_to_arrays
+from app.listener import Listener, ThreadedListener
+from app.pipeline import Pipeline, open_device, samples_to_arrays
 from drivers.clock import VirtualClock
 from drivers.errors import DeviceError
 from drivers.sample import ImuSample

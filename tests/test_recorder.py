@@ -145,7 +145,8 @@ def test_sigkill_record_then_recover(tmp_path):
 
 # ------------------------------------------------------------------ raw frames and annotations
 def _record_device(uri, path, seconds, **kw):
-    from app.pipeline import Pipeline, ThreadedListener, open_device
+    from app.listener import ThreadedListener
+    from app.pipeline import Pipeline, open_device
 
     src, _ = open_device(uri, duration_s=30, **kw)
     rec = McapRecorder(path, source=src)

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from app.cmd_replay import load_input
+from app.commands.inputs import load_input
 from app.io.gyrocal_csv import write_gyrocal_csv
 from app.io.recording import Recording
 from app.recorder import write_recording_mcap

@@ -29,7 +29,7 @@ def walk(tmp_path_factory) -> Path:
 
 
 def test_report_folder_has_tables_plots_and_json(walk, tmp_path, capsys, monkeypatch):
-    from app.cmd_replay import load_input
+    from app.commands.inputs import load_input
     from estimator.reference import final_reference_period, reference_bias
 
     monkeypatch.chdir(tmp_path)  # the default report folder is reports/<input name>/ under the cwd

@@ -1,51 +1,29 @@
-"""gyrocal live --device URI [--duration S] [--headless] [--estimates OUT.csv] [--record OUT.mcap] ...
+"""A live session put together from parsed command-line arguments: the device's source, the pipeline
+and its listeners (estimates CSV, MCAP recorder, the device's saved calibration as the prior), the
+Ctrl-C flag the main loop polls, and the summary printed at the end.
 
-Headless: source -> calibrator -> estimates CSV (and recording), then a summary. Otherwise the same
-pipeline plus the viser bench view (``app.view``) on 127.0.0.1.
+Used by ``gyrocal live`` and ``gyrocal record`` (``app.commands``) and by ``app.view.run_view_app``
+(live with the view, and the demo); the replay view uses ``StopFlag``. The arguments are those of
+``app.commands.args.add_device_arguments`` plus the live options (``estimates``, ``no_prior``,
+``inject_gyro_bias_dps``, ``notes``), read with defaults where a command does not have them.
 """
 
 from __future__ import annotations
 
-import argparse
 import math
 import signal
 import threading
 
+from .estimates import EstimatesCsvWriter
+from .listener import ThreadedListener
+from .pipeline import Pipeline, open_device
 
-from .cmd_replay import dps_triplet
-from .pipeline import EstimatesCsvWriter, Pipeline, ThreadedListener, open_device
+__all__ = ["StopFlag", "build_pipeline", "make_recorder", "summary_lines"]
 
 DEG = math.pi / 180.0
 
 
-def add_device_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--device", required=True, metavar="URI",
-                   help="serial:PORT[?...], i2c:BUS:CHIP[+MAG][@ADDR], hid:NAME|VID:PID or emu:NAME")
-    p.add_argument("--duration", type=float, metavar="S", help="stop after S seconds (default: until Ctrl-C)")
-    p.add_argument("--context", default="mixed",
-                   help="emulators: the simulated walk (hold, ear, dangling, pocket, backpack, mixed, bench); "
-                        "also the recording's context label")
-    p.add_argument("--seed", type=int, default=1, help="emulators: simulator seed")
-    from .cmd_replay import add_latitude_argument
-
-    add_latitude_argument(p)
-
-
-def add_arguments(p: argparse.ArgumentParser) -> None:
-    add_device_arguments(p)
-    p.add_argument("--headless", action="store_true", help="no view: print a summary at the end")
-    p.add_argument("--estimates", metavar="OUT.csv", help="write the bias estimates (rad/s) per epoch")
-    p.add_argument("--record", metavar="OUT.mcap", help="record to this MCAP file")
-    p.add_argument("--notes", default="", help="free text stored in the recording's metadata")
-    p.add_argument("--inject-gyro-bias-dps", metavar="X,Y,Z", type=dps_triplet,
-                   help="add this bias (deg/s) to the gyro given to the calibrator")
-    p.add_argument("--port", type=int, default=8080, help="view port (0 = a free one)")
-    p.add_argument("--host", default="127.0.0.1", help="view address (default loopback only)")
-    p.add_argument("--no-browser", action="store_true", help="do not open a browser")
-    p.add_argument("--no-prior", action="store_true", help="do not start from this device's saved calibration")
-
-
-class _StopFlag:
+class StopFlag:
     """SIGINT/SIGTERM -> a flag the main loop polls (the pipeline then stops cleanly)."""
 
     def __init__(self) -> None:
@@ -103,6 +81,7 @@ def make_recorder(path, pipe: Pipeline, args, sim_meta):
 
 
 def summary_lines(pipe: Pipeline) -> list[str]:
+    """The end-of-run summary: sample and epoch counts, link counters, the final bias per axis."""
     st, src = pipe.stats, pipe.source
     s = pipe.last_state
     lines = [f"{pipe.source.info.uri}: {st.samples} samples in {st.elapsed_s:.1f} s "
@@ -125,29 +104,3 @@ def summary_lines(pipe: Pipeline) -> list[str]:
     if any(inj):
         lines.append(f"(bias shown without the injected {inj[0]:g},{inj[1]:g},{inj[2]:g} deg/s)")
     return lines
-
-
-def run_headless(args) -> int:
-    pipe, rec, est, _ = build_pipeline(args, record_path=args.record)
-    stop = _StopFlag()
-    pipe.start()
-    print(f"live: {pipe.source.info.uri} ({pipe.source.info.chip}) running"
-          + (f", recording to {rec.path}" if rec else ""), flush=True)
-    pipe.run_for(args.duration, stop)
-    for line in summary_lines(pipe):
-        print(line)
-    if est is not None:
-        print(f"estimates: {est.rows} rows -> {args.estimates}")
-    if rec is not None:
-        if rec.error is not None:
-            raise rec.error
-        print(f"recording: {rec.samples_written} samples -> {rec.path}")
-    return 0
-
-
-def run(args) -> int:
-    if args.headless:
-        return run_headless(args)
-    from .view import run_view_app
-
-    return run_view_app(args)

@@ -91,8 +91,8 @@ def run(args) -> int:
     from drivers.registry import open_source
     from estimator.calibrator import CalibratorConfig
 
-    from .pipeline import Pipeline
-    from .view import run_view_app
+    from ..pipeline import Pipeline
+    from ..view import run_view_app
 
     args.device = "emu:bridge"
     args.estimates = None

@@ -12,7 +12,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args) -> int:
-    from .recorder import read_recording_mcap, recover_mcap
+    from ..recorder import read_recording_mcap, recover_mcap
 
     src = Path(args.input)
     dst = Path(args.output) if args.output else src.with_suffix(".recovered.mcap")

@@ -8,7 +8,7 @@ from pathlib import Path
 
 from drivers.errors import GyrocalError
 
-from .cmd_replay import load_input
+from .inputs import load_input
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -26,12 +26,12 @@ def run(args) -> int:
     rec = load_input(args.input)
     try:
         if suffix == ".csv":
-            from .io.gyrocal_csv import write_gyrocal_csv
+            from ..io.gyrocal_csv import write_gyrocal_csv
 
             meta = {k: v for k, v in rec.meta.items() if isinstance(v, (str, int, float))}
             write_gyrocal_csv(out, rec.t_s, rec.gyro_rad_s, rec.accel_m_s2, rec.mag_uT, rec.temp_C, meta)
         else:
-            from .recorder import write_recording_mcap
+            from ..recorder import write_recording_mcap
 
             write_recording_mcap(out, rec)
     except OSError as err:

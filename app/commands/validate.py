@@ -21,21 +21,11 @@ import numpy as np
 from drivers.errors import GyrocalError
 from estimator.scoring import score_estimates
 
-from .cmd_replay import add_calibrator_arguments, config_from_args, dps_triplet, load_input, summary
-from .replay import replay_recording
+from ..replay import replay_recording, replay_summary
+from .args import add_calibrator_arguments, config_from_args, dps_triplet, span
+from .inputs import load_input, reference_from_files, resolve_reference
 
 DEG = math.pi / 180.0
-STATIC_THROUGHOUT_S = 5.0  # a final reference period starting this close to the start covers it all
-
-
-def span(text: str):
-    try:
-        a, b = (float(v) for v in text.split(":"))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected START:END in seconds, got {text!r}") from None
-    if not b > a:
-        raise argparse.ArgumentTypeError(f"reference END must be after START, got {text!r}")
-    return a, b
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -58,64 +48,6 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-progress", action="store_true")
 
 
-def reference_from(rec, span_s=None, path=""):
-    from estimator.reference import detect_static_periods, final_reference_period, reference_bias
-
-    t0 = float(rec.t_s[0])
-    if span_s is not None:
-        a, b = t0 + span_s[0], t0 + span_s[1]
-        if b > rec.t_s[-1] + 1e-9 or a < t0:
-            raise GyrocalError(f"{path}: reference {span_s[0]}:{span_s[1]} s is outside the recording "
-                               f"(0:{rec.duration_s:.1f} s)")
-        periods = [(a, b)]
-    elif (rec.meta or {}).get("marked_reference_s") is not None:  # marked in the view while recording
-        a, b = rec.meta["marked_reference_s"]
-        periods = [(max(float(a), t0), min(float(b), float(rec.t_s[-1])))]
-    else:
-        p = final_reference_period(rec.t_s, rec.gyro_rad_s, rec.accel_m_s2)
-        periods = [p] if p is not None else []
-    return periods, (lambda a, b: reference_bias(rec.t_s, rec.gyro_rad_s, a, b)), detect_static_periods
-
-
-def reference_from_files(files) -> tuple[np.ndarray, str]:
-    """Mean gyro over the static periods of each file, averaged over the files (rad/s), and a label."""
-    from estimator.reference import detect_static_periods, reference_bias
-
-    means = []
-    for f in files:
-        ref_rec = load_input(f)
-        periods = detect_static_periods(ref_rec.t_s, ref_rec.gyro_rad_s, ref_rec.accel_m_s2)
-        if not periods:
-            raise GyrocalError(f"{f}: no static period found for a reference")
-        means.append(np.mean([reference_bias(ref_rec.t_s, ref_rec.gyro_rad_s, a, b)[0] for a, b in periods],
-                             axis=0))
-    return np.mean(means, axis=0), "static periods of " + " + ".join(str(f) for f in files)
-
-
-def resolve_reference(rec, path, span_s=None, ref_files=None, inject_dps=None, *, file_ref=None):
-    """(reference rad/s incl. any injected bias, end of the scored span, description, reference period
-    on the input's time base or None). ``file_ref`` = a precomputed reference_from_files() result."""
-    inj = np.asarray(inject_dps or (0.0, 0.0, 0.0), float) * DEG
-    if ref_files or file_ref is not None:
-        ref, desc = file_ref if file_ref is not None else reference_from_files(ref_files)
-        return ref + inj, float(rec.t_s[-1]), desc, None
-    periods, ref_of, _ = reference_from(rec, span_s, path)
-    if not periods:
-        raise GyrocalError(f"{path}: no quasi-static reference period found at the end; "
-                           "give one with --reference START:END or --reference-file F")
-    a, b = periods[0]
-    desc = f"{a - rec.t_s[0]:.1f}-{b - rec.t_s[0]:.1f} s"
-    if span_s is None and (rec.meta or {}).get("marked_reference_s") is not None:
-        desc += " (marked in the view)"
-    t_end = a
-    if span_s is None and a - rec.t_s[0] < STATIC_THROUGHOUT_S:
-        # Static from (almost) the start: nothing precedes the reference; score the whole recording
-        # against it, as a static calibration recording is checked.
-        t_end = float(rec.t_s[-1])
-        desc += " (static throughout: scored over the whole recording)"
-    return ref_of(a, b)[0] + inj, t_end, desc, (a, b)
-
-
 def _default_report_dir(path: str) -> Path:
     p = Path(path)
     return Path("reports") / (p.stem if p.is_file() else p.name)
@@ -127,7 +59,7 @@ def validate_one(path: str, opts: dict) -> dict:
     ``opts``: span, file_ref, inject, band, accel_coupling, gyro_scale, no_mag, report_dir (None: no report),
     plots, progress. Top-level and picklable, for the process pool.
     """
-    from .io import describe
+    from ..io import describe
 
     rec = load_input(path)
     ref, t_end, ref_desc, ref_period = resolve_reference(rec, path, opts.get("span"), None, opts.get("inject"),
@@ -159,12 +91,12 @@ def validate_one(path: str, opts: dict) -> dict:
         "report": None,
     }
     if opts.get("report_dir") is not None:
-        from .report import write_report
+        from ..report import write_report
 
         folder = Path(opts["report_dir"])
         write_report(folder, name=Path(path).name, description=describe(rec), res=res, t0=t0, ref_rad_s=ref,
                      ref_desc=ref_desc, ref_period=ref_period, t_end=t_end, band_dps=band, scores=scores,
-                     summary=summary(res), plots=opts.get("plots", True))
+                     summary=replay_summary(res), plots=opts.get("plots", True))
         out["report"] = str(folder)
     return out
 
@@ -182,7 +114,7 @@ def _batch_item(path: str, opts: dict):
 
 def is_batch_folder(path: str) -> bool:
     """A folder that is not itself a recording (a Tyrex recording is a folder too)."""
-    from .io import detect_format
+    from ..io import detect_format
 
     p = Path(path)
     if not p.is_dir():
@@ -203,7 +135,7 @@ def batch_entries(folder: Path) -> list[Path]:
 
 
 def run_batch(args, opts: dict) -> int:
-    from .report import context_summary, context_table_lines, jsonable, write_batch_summary
+    from ..report import context_summary, context_table_lines, jsonable, write_batch_summary
 
     folder = Path(args.input)
     entries = batch_entries(folder)

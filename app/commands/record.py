@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import argparse
 
-from .cmd_live import _StopFlag, add_device_arguments, build_pipeline, summary_lines
+from ..session import StopFlag, build_pipeline, summary_lines
+from .args import add_device_arguments
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -15,13 +16,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args) -> int:
-    from .recorder import default_recording_path
+    from ..recorder import default_recording_path
 
     args.inject_gyro_bias_dps = None
     args.estimates = None
     out = args.out or default_recording_path(args.device.replace(":", "-"), args.context)
     pipe, rec, _, _ = build_pipeline(args, record_path=out)
-    stop = _StopFlag()
+    stop = StopFlag()
     pipe.start()
     print(f"record: {pipe.source.info.uri} -> {rec.path}", flush=True)
     pipe.run_for(args.duration, stop)

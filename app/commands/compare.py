@@ -20,10 +20,11 @@ import numpy as np
 from drivers.errors import GyrocalError
 from estimator.scoring import score_estimates
 
-from .baselines import BASELINES, baseline_available, hold_onto
-from .cmd_replay import add_calibrator_arguments, config_from_args, dps_triplet, load_input
-from .replay import replay_recording
-from .report import jsonable
+from ..baselines import BASELINES, baseline_available, hold_onto
+from ..replay import replay_recording
+from ..report import jsonable
+from .args import add_calibrator_arguments, config_from_args, dps_triplet, span
+from .inputs import load_input, resolve_reference
 
 __all__ = ["compare_recording", "run_methods", "missing_methods", "format_table", "EXTRA_HINT"]
 
@@ -117,8 +118,6 @@ def format_table(result: dict, notes: dict[str, str] | None = None) -> list[str]
 
 
 def add_arguments(p) -> None:
-    from .cmd_validate import span
-
     p.add_argument("input", help="a recording (any format validate reads)")
     p.add_argument("--reference", metavar="START:END", type=span,
                    help="reference period in s from the recording's start (default: the quasi-static "
@@ -134,8 +133,6 @@ def add_arguments(p) -> None:
 
 
 def run(args) -> int:
-    from .cmd_validate import resolve_reference
-
     rec = load_input(args.input)
     if args.reference and args.reference_file:
         raise GyrocalError("give either --reference or --reference-file, not both")

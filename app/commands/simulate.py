@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from app.io.gyrocal_csv import write_gyrocal_csv
+from ..io.gyrocal_csv import write_gyrocal_csv
 from drivers.errors import GyrocalError
 from estimator.sim import CONTEXTS, SensorErrors, simulate_walk
 

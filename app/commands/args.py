@@ -1,0 +1,78 @@
+"""Command-line pieces several commands share: argument types, option groups, and the calibrator
+configuration the options give."""
+
+from __future__ import annotations
+
+import argparse
+
+from ..replay import parse_dps_triplet
+
+__all__ = ["dps_triplet", "latitude_deg", "span", "add_latitude_argument", "add_calibrator_arguments",
+           "add_device_arguments", "config_from_args"]
+
+
+def dps_triplet(text: str):
+    """``X,Y,Z`` in deg/s -> (x, y, z) floats."""
+    try:
+        return parse_dps_triplet(text)
+    except ValueError as err:
+        raise argparse.ArgumentTypeError(str(err)) from None
+
+
+def latitude_deg(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected degrees, got {text!r}") from None
+    if not -90.0 <= v <= 90.0:
+        raise argparse.ArgumentTypeError(f"latitude must be within -90..90 deg, got {text}")
+    return v
+
+
+def span(text: str):
+    """``START:END`` in seconds -> (start, end), END after START."""
+    try:
+        a, b = (float(v) for v in text.split(":"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected START:END in seconds, got {text!r}") from None
+    if not b > a:
+        raise argparse.ArgumentTypeError(f"reference END must be after START, got {text!r}")
+    return a, b
+
+
+def add_latitude_argument(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--latitude", type=latitude_deg, default=45.0, metavar="DEG",
+                   help="where the walk was made (gravity, earth rate, and the magnetometer's dip prior "
+                        "for a device held flat: set it in the southern hemisphere), default 45")
+
+
+def add_calibrator_arguments(p: argparse.ArgumentParser, no_mag_help: str = "ignore the magnetometer") -> None:
+    """The calibrator's options, the same on replay, validate and compare (read by ``config_from_args``).
+    The --gyro-scale choices are ``estimator.calibrator.SCALE_MODES``, written out here so that parsing
+    the command line does not import numpy (a test checks the two agree)."""
+    p.add_argument("--accel-coupling", choices=("tight", "loose"), default="tight")
+    p.add_argument("--gyro-scale", choices=("off", "consider", "learn"), default="consider",
+                   help="gyro scale factors: not modelled, carried in the uncertainty (default), or estimated")
+    p.add_argument("--no-mag", action="store_true", help=no_mag_help)
+    add_latitude_argument(p)
+
+
+def add_device_arguments(p: argparse.ArgumentParser) -> None:
+    """The device options of live and record (read by ``app.session.build_pipeline``)."""
+    p.add_argument("--device", required=True, metavar="URI",
+                   help="serial:PORT[?...], i2c:BUS:CHIP[+MAG][@ADDR], hid:NAME|VID:PID or emu:NAME")
+    p.add_argument("--duration", type=float, metavar="S", help="stop after S seconds (default: until Ctrl-C)")
+    p.add_argument("--context", default="mixed",
+                   help="emulators: the simulated walk (hold, ear, dangling, pocket, backpack, mixed, bench); "
+                        "also the recording's context label")
+    p.add_argument("--seed", type=int, default=1, help="emulators: simulator seed")
+    add_latitude_argument(p)
+
+
+def config_from_args(args):
+    """The ``CalibratorConfig`` of ``add_calibrator_arguments``' options."""
+    from estimator.calibrator import CalibratorConfig
+
+    return CalibratorConfig(accel_coupling=args.accel_coupling, use_mag=not args.no_mag,
+                            gyro_scale=getattr(args, "gyro_scale", "consider"),
+                            latitude_deg=float(getattr(args, "latitude", 45.0)))
