@@ -86,8 +86,18 @@ class CalibratorConfig:
     stride_sigma_m: float = 0.06
     stride_periodicity_gain_m: float = 0.4
     pseudo_velocity_gain: float = 1.2
+    # per-epoch v = v_walk while walking: off. The velocity swings within each stride (0.2-0.5 m/s)
+    # in step with the specific force, so its innovations repeat every stride and were read as
+    # heading and bias information (Tyrex walks: NEES 5-20); the stride displacement constraint
+    # averages over a whole gait cycle instead
+    walk_pseudo_velocity: bool = False
+    free_window_s: float = 1.0
+    free_sigma_m: float = 0.15
+    free_sigma_rate_m_s: float = 0.1
+    heading_accel_coupling: bool = True
     accel_sigma_gain: float = 3.0
     accel_when_walking: bool = False
+    accel_when_dynamic: bool = True
     mag_sigma_uT: float = 3.0
     mag_min_arc_spread: float = 0.12        # heading diversity needed before the hard-iron fit
     mag_mode: str = "heading"               # "vector" (3-D field) or "heading" (east component only)
@@ -350,9 +360,9 @@ class Calibrator:
                 sig = cfg.stride_sigma_m + cfg.stride_periodicity_gain_m * (1.0 - ms.periodicity) + 0.02 * elapsed
                 apply("stride", z, H, np.full(3, sig**2))
                 self._start_window("stride", t_end)
-        elif window_kind == "free" and elapsed >= 1.0:
+        elif window_kind == "free" and elapsed >= cfg.free_window_s:
             z, H = self._displacement_obs(elapsed)
-            sig = 0.3 + 0.3 * elapsed
+            sig = cfg.free_sigma_m + cfg.free_sigma_rate_m_s * elapsed
             apply("pseudo_position", z, H, np.full(3, sig**2))
             self._start_window("free", t_end)
         elif window_kind == "anchor":
@@ -372,7 +382,8 @@ class Calibrator:
             H[:, SL.v_walk] = -I3
             z = -(np.array(self.v_n) - self.v_walk)
             sig = 0.1 + cfg.pseudo_velocity_gain * self._v_std
-        apply("pseudo_velocity", z, H, np.full(3, sig**2))
+        if cfg.walk_pseudo_velocity or state in ("static", "quasi_static"):
+            apply("pseudo_velocity", z, H, np.full(3, sig**2))
         # v_walk: zero when still; vertical zero when walking (flat floor)
         if state in ("static", "quasi_static"):
             H = np.zeros((3, N_STATES))
@@ -397,7 +408,8 @@ class Calibrator:
             apply("zero_rate", w_meas - w_pred, H, R)
 
         # ---- level 2: accelerometer ------------------------------------------------------
-        if cfg.accel_when_walking or state != "walking":
+        if state in ("static", "quasi_static") or (cfg.accel_when_walking and state == "walking") or (
+                cfg.accel_when_dynamic and state == "high_dynamics"):
             f_b = blk[-1, 4:7]
             sig_a = 0.05 + 0.3 * ms.accel_dev_m_s2 + cfg.accel_sigma_gain * ms.accel_std_m_s2
             if cfg.accel_coupling == "tight":
@@ -602,6 +614,8 @@ class Calibrator:
         Phi = self._Phi
         Phi[:] = self._I
         Fn = skew(ep.fn)  # integral of [f_n x]
+        if not cfg.heading_accel_coupling:
+            Fn[:, 2] = 0.0
         Wie = skew(self.w_ie_n) * T
         a, v, r = SL.att, SL.vel, SL.pos
         bg, ba, sg, sa = SL.gyro_bias, SL.accel_bias, SL.gyro_scale, SL.accel_scale

@@ -22,7 +22,7 @@ assumed ``B_down`` enters its covariance, so a fit whose horizontal part leans o
 fails the horizontal-sigma check and waits for more data. Every fit must also give a plausible Earth
 field strength (``field_range_uT``). A local disturbance walked past while the pairs were collected is
 an outlier of both invariants: pairs beyond 3 robust sigma (median absolute deviation, at least 2 uT)
-are dropped and the fit repeated (at most three fits). The fit is accepted only when the horizontal
+are dropped and the fit repeated, starting from the better half of the pairs (at most eight fits). The fit is accepted only when the horizontal
 part of ``h`` is determined to ~1 uT and the residuals look like an undisturbed field. Afterwards
 ``h`` is a filter state refined by every magnetometer update.
 """
@@ -56,7 +56,8 @@ class HardIronCollector:
                  prior_sigma_uT: float = 300.0, max_horizontal_sigma_uT: float = 1.2,
                  max_residual_uT: float = 4.0, min_arc_spread: float = 0.25, latitude_deg: float = 45.0,
                  min_tilt_spread: float = 0.15, field_down_prior_sigma_uT: float = 15.0,
-                 field_range_uT: tuple[float, float] = (22.0, 67.0)) -> None:
+                 field_range_uT: tuple[float, float] = (22.0, 67.0), max_rounds: int = 8) -> None:
+        self.max_rounds = max_rounds
         self.m = np.zeros((max_pairs, 3))
         self.d = np.zeros((max_pairs, 3))
         self.t = np.zeros(max_pairs)
@@ -97,22 +98,30 @@ class HardIronCollector:
         fixed_down = tilt_spread < self.min_tilt_spread
         # a local disturbance passed while collecting is an outlier of the sphere and dip: fit, drop
         # the pairs whose residual is beyond 3 robust sigma (at least 2 uT), fit again
+        # The first refit keeps the better half (a least-trimmed-squares start: disturbances of
+        # 100-300 uT walked past on a third of the walk, as in the Tyrex Dist walks, bias a plain
+        # least-squares start so far that trimming around it keeps the wrong pairs), then the
+        # pairs within 3 robust sigma of the current fit, until the set stops changing
         keep = np.ones(n, dtype=bool)
-        for rnd in range(3):
+        for rnd in range(self.max_rounds):
             sol = self._solve(m[keep], d[keep], fixed_down)
             if sol is None:
                 return None
             x, N, dh_dBd = sol
             res = m - x[:3]
             B = np.linalg.norm(res, axis=1)
-            B_mean = float(B[keep].mean())
+            B_mean = float(np.median(B[keep])) if rnd == 0 else float(B[keep].mean())
             dip_res = np.einsum("ij,ij->i", res, d) - x[4]
             dev = np.maximum(np.abs(B - B_mean), np.abs(dip_res))
-            mad = 1.4826 * float(np.median(dev[keep]))
-            new_keep = dev <= max(3.0 * mad, 2.0)
-            if rnd == 2 or new_keep.sum() < self.min_pairs or np.array_equal(new_keep, keep):
+            if rnd == 0:
+                new_keep = dev <= float(np.median(dev))
+            else:
+                mad = 1.4826 * float(np.median(dev[keep]))
+                new_keep = dev <= max(3.0 * mad, 2.0)
+            if rnd == self.max_rounds - 1 or new_keep.sum() < self.min_pairs or np.array_equal(new_keep, keep):
                 break
             keep = new_keep
+        B_mean = float(B[keep].mean())
         h = x[:3]
         resid = np.concatenate([B[keep] - B_mean, dip_res[keep]])
         rms = float(np.sqrt(np.mean(resid**2)))

@@ -228,23 +228,30 @@ def test_bias_converges_while_walking_on_the_simulator(ctx, seed):
 
 @pytest.mark.slow
 def test_real_tyrex_walk_from_zero_bias():
-    """Real Nexus 5 walk (raw gyro, ~4.2 deg/s z bias, raw magnetometer): from zero initial bias the
-    last-60-s RMS against the static reference is within 0.35 deg/s per axis on this walk
-    (measured 0.07-0.21; the reference itself is uncertain by +-0.15 deg/s)."""
+    """Real Nexus 5 walk at the ear (raw gyro, ~4.1 deg/s z bias, raw magnetometer): from zero initial
+    bias the last-60-s RMS against the walk's own motion-capture bias (mocap-truth.json, +-0.04 deg/s)
+    is within 0.25 deg/s per axis (measured 0.16 / 0.11 / 0.11), and the final sigma covers the
+    final error at 3 sigma on every axis."""
+    import json
     from pathlib import Path
 
     from app.io import load_recording
 
-    path = Path(__file__).resolve().parents[2] / "shared/data/real/tyrex-attitude-smartphones/android/Thibaud_Nexus5_NoDist_Phoning"
-    if not path.exists():
-        pytest.skip(f"shared data not found at {path}")
-    rec = load_recording(path)
+    root = Path(__file__).resolve().parents[2] / "shared/data/real/tyrex-attitude-smartphones"
+    name = "Thibaud_Nexus5_NoDist_Phoning"
+    if not (root / "android" / name).exists():
+        pytest.skip(f"shared data not found at {root}")
+    truth = json.loads((root / "mocap-truth.json").read_text())["walks"][name]
+    rec = load_recording(root / "android" / name)
     out = run_calibrator(rec.t_s, rec.gyro_rad_s, rec.accel_m_s2, rec.mag_uT)
-    ref = np.array([0.696, 0.030, 4.211])
+    ref = np.array(truth["bias_deg_s"])
+    unc = np.array(truth["bias_unc_deg_s"])
     t = np.array([o.t_s for o in out])
     b = np.array([o.gyro_bias_rad_s for o in out]) / DEG
     rms = np.sqrt(np.mean((b[t > t[-1] - 60] - ref) ** 2, axis=0))
-    assert np.all(rms < 0.35), rms
+    assert np.all(rms < 0.25), rms
+    sig_end = np.array(out[-1].gyro_bias_sigma_rad_s) / DEG
+    assert np.all(np.abs(b[-1] - ref) <= 3 * np.sqrt(sig_end**2 + unc**2)), (b[-1] - ref, sig_end)
 
 
 def test_propagation_jacobian_matches_a_perturbed_mechanization():
@@ -312,8 +319,9 @@ def test_without_a_magnetometer_the_vertical_axis_says_not_yet_calibrated():
     for i in range(3):
         if up[i] > 0.5:  # mostly vertical: unobservable while walking with turns
             assert sig[i] > 0.1 and not last.published[i], (i, sig)
-        elif up[i] < 0.3:  # horizontal: observable through gravity
-            assert sig[i] < 0.1, (i, sig)
+        elif up[i] < 0.3:  # horizontal: observable through gravity (stride displacement only,
+            # no per-epoch pseudo-velocity while walking: 0.136 deg/s after 56 s of this walk)
+            assert sig[i] < 0.15, (i, sig)
 
 
 def test_triad_alignment_recovers_the_attitude():
