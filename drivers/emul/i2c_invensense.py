@@ -134,8 +134,15 @@ class Mpu9250Emulator(Mpu6050Emulator):
 
 class Icm20948Emulator(RegisterDevice):
     """ICM-20948 (devices.md 2): four register banks through REG_BANK_SEL 0x7F, WHO_AM_I 0xEA,
-    PWR_MGMT_1 reset 0x41 (asleep), gyro rate 1.1 kHz/(1+div) with FCHOICE=1 (9 kHz without),
-    FIFO frames of the enabled sensors in register order written at the gyro rate."""
+    PWR_MGMT_1 reset 0x41 (asleep), gyro rate 1.1 kHz/(1+GYRO_SMPLRT_DIV) with FCHOICE=1 (9 kHz
+    without), FIFO frames of the enabled sensors in register order written at the gyro rate.
+
+    The accelerometer runs on its own clock, 1.125 kHz/(1+ACCEL_SMPLRT_DIV[11:0]) with ACCEL_FCHOICE=1
+    (4.5 kHz without), and the FIFO frame carries its latest sample: when the accel ODR is below the
+    gyro's, consecutive frames repeat the same accel values (ArduPilot AP_InertialSensor_Invensensev2.cpp
+    ``_accumulate_sensor_rate_sampling``: "the sensor gives us 9k samples/second. Every 2nd accel sample
+    is a duplicate"; PX4 reports the same); when it is above, accel samples are skipped.
+    ``accel_repeats`` counts the FIFO frames whose accel sample is a repeat."""
 
     name = "icm20948"
     FIFO_SIZE = 512
@@ -153,6 +160,17 @@ class Icm20948Emulator(RegisterDevice):
         b2[0x01], b2[0x14] = 0x01, 0x01  # GYRO_CONFIG_1 / ACCEL_CONFIG: FCHOICE = 1
         self.bank = 0
         self.fifo = ByteFifo(self.FIFO_SIZE, drop_unit=1)
+        self._accel_period: float | None = None
+        self._accel_t0 = 0.0
+        self._accel_k = -1
+        self._accel_b = bytes(6)
+        self.accel_repeats = getattr(self, "accel_repeats", 0)
+
+    def accel_period_s(self) -> float:
+        b2 = self.banks[2]
+        if not b2[0x14] & 0x01:  # ACCEL_FCHOICE = 0: DLPF bypassed
+            return 1.0 / 4500.0 / self.rate_scale
+        return (1 + (((b2[0x10] & 0x0F) << 8) | b2[0x11])) / 1125.0 / self.rate_scale
 
     def sample_period_s(self) -> float | None:
         b0, b2 = self.banks[0], self.banks[2]
@@ -212,12 +230,23 @@ class Icm20948Emulator(RegisterDevice):
     def produce(self, t_s: float, value: FeedValue) -> None:
         b0, b2 = self.banks[0], self.banks[2]
         g = to_counts(C_SB_IMU @ np.asarray(value.gyro_rad_s), self.GYRO_LSB[(b2[0x01] >> 1) & 3] / DEG)
-        a = to_counts(C_SB_IMU @ np.asarray(value.accel_m_s2), self.ACCEL_LSB[(b2[0x14] >> 1) & 3] / G0)
         pm2 = b0[0x07]
-        a = a if not pm2 & 0x38 else np.where([pm2 & 0x20, pm2 & 0x10, pm2 & 0x08], 0, a)
         g = g if not pm2 & 0x07 else np.where([pm2 & 0x04, pm2 & 0x02, pm2 & 0x01], 0, g)
+        # the accelerometer's own sample clock: the frame carries its latest sample (see the class doc)
+        pa = self.accel_period_s()
+        if pa != self._accel_period:
+            self._accel_period, self._accel_t0, self._accel_k = pa, t_s, -1
+        k = int(math.floor((t_s - self._accel_t0) / pa + 1e-9))
+        repeat = k == self._accel_k
+        if not repeat:
+            self._accel_k = k
+            ta = self._accel_t0 + k * pa
+            av = value.accel_m_s2 if ta == t_s else self.feed.at(ta - self.t0_s).accel_m_s2
+            a = to_counts(C_SB_IMU @ np.asarray(av), self.ACCEL_LSB[(b2[0x14] >> 1) & 3] / G0)
+            a = a if not pm2 & 0x38 else np.where([pm2 & 0x20, pm2 & 0x10, pm2 & 0x08], 0, a)
+            self._accel_b = s16_be(a)
         temp = int(to_counts((value.temp_C - 21.0) * 333.87 + 21.0, 1.0)) if not b0[0x06] & 0x08 else 0
-        accel_b, gyro_b, temp_b = s16_be(a), s16_be(g), s16_be([temp])
+        accel_b, gyro_b, temp_b = self._accel_b, s16_be(g), s16_be([temp])
         b0[0x2D:0x33], b0[0x33:0x39], b0[0x39:0x3B] = accel_b, gyro_b, temp_b
         b0[0x1A] |= 0x01  # RAW_DATA_0_RDY_INT
         b0[0x74] |= 0x01
@@ -227,6 +256,8 @@ class Icm20948Emulator(RegisterDevice):
                      + (gyro_b[2:4] if en & 0x04 else b"") + (gyro_b[4:6] if en & 0x08 else b"")
                      + (temp_b if en & 0x01 else b""))
             self.fifo.push(frame)
+            if repeat and en & 0x10:
+                self.accel_repeats += 1
 
     def bypass_enabled(self) -> bool:
         b0 = self.banks[0]

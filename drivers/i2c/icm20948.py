@@ -3,7 +3,17 @@
 Register map from SparkFun ICM_20948_REGISTERS.h / Zephyr icm20948_reg.h (devices.md section 2):
 REG_BANK_SEL 0x7F (bank in bits 5:4) selects what every other address means. Rates: gyro
 1.1 kHz / (1 + GYRO_SMPLRT_DIV), accel 1.125 kHz / (1 + ACCEL_SMPLRT_DIV) with the DLPF on (FCHOICE=1).
-The FIFO is written at the gyro rate; the accel divider is chosen so the accel runs at least as fast.
+
+FIFO rate: the FIFO is written at the gyro rate and each frame carries the accelerometer's latest
+sample, so an accel ODR below the gyro's repeats accel samples (ArduPilot
+AP_InertialSensor_Invensensev2.cpp ``_accumulate_sensor_rate_sampling``: gyro 9 kHz, accel 4.5 kHz,
+"Every 2nd accel sample is a duplicate"; PX4 sees the same duplicates). ArduPilot avoids it by running
+both at the same rate (``start``/``_set_filter_and_scaling``: GYRO_SMPLRT_DIV = 0 with ACCEL_SMPLRT_DIV_1/2
+left at 0, both DLPFs on). Here the two are set equal where the two base clocks allow it
+((1 + ACCEL_SMPLRT_DIV) / (1 + GYRO_SMPLRT_DIV) = 1125/1100 = 45/44, e.g. 25 Hz = 1100/44 = 1125/45),
+otherwise the accel divider is the largest whose rate is still >= the gyro's (e.g. gyro 100 Hz,
+accel 102.3 Hz): every frame then holds a fresh accel sample, never a repeat, at most one accel
+period (< 10 ms) old. ``ChipSettings.codes`` reports both rates.
 FIFO frame (register order): accel (6), gyro (6), temp (2), s16 BE. T = (raw - 21) / 333.87 + 21 C.
 FIFO size is not verified (devices.md): 512 bytes is assumed for the near-full reset threshold; the
 poll interval keeps the FIFO far below it in normal operation.
@@ -79,7 +89,8 @@ class Icm20948:
         afs, accel_range = pick_range(ACCEL_FS, cfg.accel_range_g, "accel")
         div = min(max(int(round(GYRO_BASE_HZ / cfg.odr_hz)) - 1, 0), 255)
         odr = GYRO_BASE_HZ / (1 + div)
-        adiv = min(max(int(ACCEL_BASE_HZ / odr - 1 + 1e-9), 0), 4095)  # accel at least as fast
+        # accel at least as fast as the FIFO (= gyro) rate, equal when 45/44 allows: no repeated accel
+        adiv = min(max(int(ACCEL_BASE_HZ / odr - 1 + 1e-9), 0), 4095)
         gdlpf, bw = pick_lpf(GYRO_DLPF, cfg.lpf_hz, odr)
         adlpf, _ = pick_lpf(ACCEL_DLPF, bw, odr)
         self.bank(tr, 2)
@@ -98,7 +109,8 @@ class Icm20948:
             gyro_lsb_rad_s=DEG_TO_RAD / GYRO_LSB_PER_DPS[fs], accel_lsb_m_s2=G0_M_S2 / ACCEL_LSB_PER_G[afs],
             temp_lsb_C=1.0 / TEMP_LSB_PER_C,
             codes={"GYRO_FS_SEL": fs, "ACCEL_FS_SEL": afs, "GYRO_SMPLRT_DIV": div,
-                   "ACCEL_SMPLRT_DIV": adiv, "GYRO_DLPFCFG": gdlpf, "ACCEL_DLPFCFG": adlpf})
+                   "ACCEL_SMPLRT_DIV": adiv, "GYRO_DLPFCFG": gdlpf, "ACCEL_DLPFCFG": adlpf,
+                   "gyro_odr_hz": odr, "accel_odr_hz": ACCEL_BASE_HZ / (1 + adiv)})
         return self.settings
 
     def reset_fifo(self, tr: I2CTransport) -> None:
