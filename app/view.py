@@ -57,6 +57,22 @@ CONSTRAINT_LABELS = {
 }
 
 
+OBS_WINDOW_S = 30.0   # an axis whose sigma did not shrink over this (device time) is not observable
+OBS_SHRINK = 0.05     # ... by at least this fraction
+FULL_VIEW_S = 10.0    # the bias plot shows everything (sigma bands included) for the first seconds
+FULL_VIEW_SIGMA_DPS = 1.0  # ... and while any sigma is above this (start, after a reset)
+ZOOM_TAIL_S = 30.0    # then it zooms to the estimates of the last seconds
+ZOOM_BAND_DPS = 0.15  # ... with at most this much of each sigma band (wider bands run off the plot)
+ZOOM_MIN_SPAN_DPS = 0.25  # ... and at least this span (0.05 deg/s = a fifth of the height, or more)
+LINK_RATE_S, LINK_BAD_S, LINK_STALL_S = 3.0, 10.0, 2.0  # link health: rate window, error memory, stall
+PLOT_WINDOWS = {"1 min": 60.0, "2 min": 120.0, "5 min": 300.0, "10 min": 600.0}
+PLOT_MODES = ("bias", "error vs reference")
+AXIS_COLORS = ("#d62728", "#2ca02c", "#1f77b4")
+STATE_STYLE = {"calibrated": ("#146c2e", "#dff3e4"), "learning": ("#7a4d00", "#fdefd2"),
+               "not observable": ("#a3001b", "#fde2e6"), "waiting": ("#555555", "#eeeeee")}
+LINK_COLORS = {"ok": "#1e9e45", "dropping": "#d98200", "stalled": "#c8102e", "paused": "#888888",
+               "finished": "#888888", "none": "#888888"}
+
 TIMELINE_ROWS = ("motion",) + CONSTRAINTS  # bottom to top in the timeline strip
 MOTION_LEVEL = {m: i for i, m in enumerate(MOTION_STATES)}
 CONSTRAINT_BIT = {c: 1 << k for k, c in enumerate(CONSTRAINTS)}
@@ -71,18 +87,68 @@ def q_viser_from_q_nb(q_nb) -> tuple[float, float, float, float]:
     return (-x, w, -z, y)
 
 
+def bias_plot_range(arrays: tuple[np.ndarray, ...], extra_levels=(), *, first_t_s: float = math.nan,
+                    ) -> tuple[float, float]:
+    """The y range (deg/s) the bias plot wants for ``arrays`` = (t, v_x, v_y, v_z, v_x-s, v_x+s, ...)
+    as ``ViewModel.plot_arrays`` / ``error_arrays`` give them, plus constant ``extra_levels`` (the
+    reference lines, the zero line) that must stay in view.
+
+    Full view (every trace and band) for the first ``FULL_VIEW_S`` after ``first_t_s`` and while a
+    sigma is above ``FULL_VIEW_SIGMA_DPS``; then around the estimates of the last ``ZOOM_TAIL_S``,
+    each widened by its newest sigma capped at ``ZOOM_BAND_DPS``, at least ``ZOOM_MIN_SPAN_DPS``."""
+    t = arrays[0]
+    v = np.vstack(arrays[1:4])
+    lo_b, hi_b = np.vstack(arrays[4:10:2]), np.vstack(arrays[5:10:2])
+    sig_now = 0.5 * (hi_b[:, -1] - lo_b[:, -1])
+    levels = [float(x) for x in extra_levels if x == x]
+    if not (t[-1] - first_t_s >= FULL_VIEW_S) or float(np.nanmax(sig_now)) > FULL_VIEW_SIGMA_DPS:
+        lo, hi = float(np.nanmin(lo_b)), float(np.nanmax(hi_b))
+    else:
+        tail = t >= t[-1] - ZOOM_TAIL_S
+        band = np.minimum(sig_now, ZOOM_BAND_DPS)
+        lo = float(np.nanmin(v[:, tail].min(axis=1) - band))
+        hi = float(np.nanmax(v[:, tail].max(axis=1) + band))
+    if levels:
+        lo, hi = min(lo, *levels), max(hi, *levels)
+    if hi - lo < ZOOM_MIN_SPAN_DPS:
+        mid = 0.5 * (lo + hi)
+        lo, hi = mid - 0.5 * ZOOM_MIN_SPAN_DPS, mid + 0.5 * ZOOM_MIN_SPAN_DPS
+    return lo, hi
+
+
+def hold_range(shown: tuple[float, float] | None, wanted: tuple[float, float],
+               slack: float = 2.5) -> tuple[float, float]:
+    """The y range to show: ``shown`` while it still holds ``wanted`` and is at most ``slack`` times
+    its span (so the axis does not move at every update), else ``wanted`` padded by 15 % and
+    rounded out to a step of 1, 2 or 5 x 10^k of about a tenth of the span."""
+    lo, hi = wanted
+    span = max(hi - lo, 1e-9)
+    if shown is not None and shown[0] <= lo and shown[1] >= hi and shown[1] - shown[0] <= slack * span:
+        return shown
+    lo, hi = lo - 0.15 * span, hi + 0.15 * span
+    raw = (hi - lo) / 10.0
+    mag = 10.0 ** math.floor(math.log10(raw))
+    step = next(m * mag for m in (1.0, 2.0, 5.0, 10.0) if m * mag >= raw)
+    return (math.floor(lo / step) * step, math.ceil(hi / step) * step)
+
+
 class ViewModel:
     """What the page shows, built from calibrator states and pipeline counters (no viser here).
 
-    ``history_s``: plot window; the plot keeps at most ``max_points`` points (older ones are
-    decimated away by dropping every other point when full). The constraint timeline keeps the last
-    ``timeline_s`` of device time in ``timeline_bin_s`` bins (a constraint counts as active in a bin
-    if any epoch in it used it; the motion level is the bin's highest); the walked path keeps a
-    horizontal position every ``path_every_s`` for the last ``path_s``."""
+    Bias history: every state's bias and sigma in a ring of ``history_rows`` rows covering at
+    least ``history_s`` (when the ring fills it drops the rows older than that, and if it is still
+    full it keeps every other row and from then on every other state). The plot shows the last
+    ``window_s`` of it (``set_window``) thinned to at most ``max_points`` points (rows chosen by
+    their index in the whole session, so a point does not jump between two pushes). The constraint
+    timeline keeps the last ``timeline_s`` of device time in ``timeline_bin_s`` bins (a constraint
+    counts as active in a bin if any epoch in it used it; the motion level is the bin's highest); the
+    walked path keeps a horizontal position every ``path_every_s`` for the last ``path_s``."""
 
-    def __init__(self, history_s: float = 120.0, max_points: int = 600, timeline_s: float = 180.0,
-                 timeline_bin_s: float = 0.5, path_s: float = 300.0, path_every_s: float = 0.5) -> None:
+    def __init__(self, history_s: float = 600.0, max_points: int = 600, timeline_s: float = 180.0,
+                 timeline_bin_s: float = 0.5, path_s: float = 300.0, path_every_s: float = 0.5,
+                 window_s: float = 120.0, history_rows: int = 1 << 14) -> None:
         self.history_s = history_s
+        self.window_s = min(window_s, history_s)
         self.max_points = max_points
         self.timeline_bin_s = timeline_bin_s
         self._timeline: collections.deque = collections.deque(maxlen=max(1, int(timeline_s / timeline_bin_s)))
@@ -93,8 +159,15 @@ class ViewModel:
         self._lock = threading.Lock()
         self.state: CalibrationState | None = None
         self.n_states = 0
-        self._hist: collections.deque = collections.deque()
-        self._decim = 1
+        self._h = np.empty((max(int(history_rows), 2 * max_points, 16), 7))  # t, b xyz, sigma xyz (rad/s)
+        self._hn = 0        # rows in use: _h[:_hn], oldest first
+        self._hbase = 0     # session index of row 0 (in kept rows)
+        self._hstride = 1   # keep one state in _hstride
+        self._hskip = 0
+        self.first_t_s = math.nan  # device time of the first state (since start or clear)
+        self.last_used_t: dict[str, float] = {}  # constraint -> device time it was last used
+        self._link: collections.deque = collections.deque(maxlen=64)  # (host s, samples, dropped + CRC)
+        self._link_samples, self._link_new_s = -1, math.nan  # sample count and when it last grew
         self.last_record: dict[str, Any] = {}   # constraint -> last UpdateRecord
         self.counts: dict[str, list[int]] = {c: [0, 0] for c in CONSTRAINTS}  # accepted, rejected
         self.active: tuple[str, ...] = ()  # constraints of the newest filter epoch (held between them)
@@ -104,8 +177,10 @@ class ViewModel:
         with self._lock:
             self.state = None
             self.n_states = 0
-            self._hist.clear()
-            self._decim = 1
+            self._hn = self._hbase = self._hskip = 0
+            self._hstride = 1
+            self.first_t_s = math.nan
+            self.last_used_t.clear()
             self.last_record.clear()
             self.counts = {c: [0, 0] for c in CONSTRAINTS}
             self.active = ()
@@ -121,22 +196,46 @@ class ViewModel:
                               "std_rad_s": None if std_rad_s is None else tuple(float(v) for v in std_rad_s),
                               "n": int(n), "source": source}
 
+    def set_window(self, window_s: float) -> None:
+        """Show the last ``window_s`` of the bias history (at most ``history_s``)."""
+        self.window_s = min(float(window_s), self.history_s)
+
+    def _append_history(self, row) -> None:
+        h = self._h
+        if self._hn == h.shape[0]:
+            n = self._hn
+            i0 = int(np.searchsorted(h[:n, 0], row[0] - self.history_s, "left"))
+            if i0 == 0:  # all within history_s: keep every other row (even session indices)
+                keep = np.arange((-self._hbase) % 2, n, 2)
+                m = keep.size
+                h[:m] = h[keep]
+                self._hbase = (self._hbase + int(keep[0])) // 2
+                self._hstride *= 2
+            else:
+                m = n - i0
+                h[:m] = h[i0:n].copy()
+                self._hbase += i0
+            self._hn = m
+        h[self._hn] = row
+        self._hn += 1
+
     def push(self, s: CalibrationState) -> None:
         with self._lock:
             self.state = s
             self.n_states += 1
+            if self.first_t_s != self.first_t_s:
+                self.first_t_s = s.t_s
             if s.records or s.active:  # output epochs between filter epochs carry no updates
                 self.active = tuple(s.active)
+                for c in s.active:
+                    self.last_used_t[c] = s.t_s
             for r in s.records:
                 self.last_record[r.constraint] = r
                 self.counts.setdefault(r.constraint, [0, 0])[0 if r.accepted else 1] += 1
-            if self.n_states % self._decim == 0:
-                self._hist.append((s.t_s, *s.gyro_bias_rad_s, *s.gyro_bias_sigma_rad_s))
-            while self._hist and s.t_s - self._hist[0][0] > self.history_s:
-                self._hist.popleft()
-            if len(self._hist) > self.max_points:  # thin out: keep every other point, halve the rate
-                self._hist = collections.deque(list(self._hist)[::2])
-                self._decim *= 2
+            self._hskip += 1
+            if self._hskip >= self._hstride:
+                self._hskip = 0
+                self._append_history((s.t_s, *s.gyro_bias_rad_s, *s.gyro_bias_sigma_rad_s))
             mask = 0
             for c in self.active:
                 mask |= CONSTRAINT_BIT.get(c, 0)
@@ -151,10 +250,29 @@ class ViewModel:
             if not self._path or s.t_s - self._path[-1][0] >= self.path_every_s:
                 self._path.append((s.t_s, s.pos_n_m[0], s.pos_n_m[1]))
 
-    def plot_arrays(self, inject_dps=(0.0, 0.0, 0.0)) -> tuple[np.ndarray, ...]:
-        """(t, bx, by, bz, bx-s, bx+s, by-s, by+s, bz-s, bz+s) in s and deg/s (injected part removed)."""
+    def _window_rows(self, window_s: float | None = None) -> np.ndarray:
+        """The history rows of the last ``window_s`` (default ``self.window_s``), thinned to at most
+        ``max_points`` (every k-th row of the session, and always the newest)."""
         with self._lock:
-            h = np.array(self._hist, float).reshape(-1, 7)
+            n = self._hn
+            if n == 0:
+                return np.empty((0, 7))
+            h = self._h[:n]
+            w = self.window_s if window_s is None else window_s
+            i0 = int(np.searchsorted(h[:, 0], h[-1, 0] - w, "left"))
+            k = max(1, math.ceil((n - i0) / self.max_points))
+            first = i0 + (-(self._hbase + i0)) % k
+            idx = np.arange(first, n, k)
+            if idx.size == 0 or idx[-1] != n - 1:
+                idx = np.append(idx, n - 1)
+            if idx.size > self.max_points:
+                idx = idx[idx.size - self.max_points:]
+            return h[idx].copy()
+
+    def plot_arrays(self, inject_dps=(0.0, 0.0, 0.0), window_s: float | None = None) -> tuple[np.ndarray, ...]:
+        """(t, bx, by, bz, bx-s, bx+s, by-s, by+s, bz-s, bz+s) in s and deg/s (injected part
+        removed) over the plot window."""
+        h = self._window_rows(window_s)
         t = h[:, 0]
         b = h[:, 1:4] / DEG - np.asarray(inject_dps, float)
         sg = h[:, 4:7] / DEG
@@ -163,12 +281,129 @@ class ViewModel:
             out += [b[:, i] - sg[:, i], b[:, i] + sg[:, i]]
         return tuple(out)
 
+    def error_arrays(self, inject_dps=(0.0, 0.0, 0.0), window_s: float | None = None) -> tuple[np.ndarray, ...] | None:
+        """(t, ex, ey, ez, ex-s, ex+s, ..., ez+s, zero): the estimate (injected part removed) minus
+        the reference, deg/s, with its ±1σ band and the reference itself as the zero line; None
+        without a reference."""
+        ref = self.reference
+        if ref is None:
+            return None
+        a = self.plot_arrays(inject_dps, window_s)
+        r = [v / DEG for v in ref["bias_rad_s"]]
+        out = [a[0]] + [a[1 + i] - r[i] for i in range(3)]
+        for i in range(3):
+            out += [a[4 + 2 * i] - r[i], a[5 + 2 * i] - r[i]]
+        return tuple(out) + (np.zeros(a[0].shape),)
+
     def reference_arrays(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
         """The reference (deg/s) as three constant series on the plot's time base, or None."""
         ref = self.reference
         if ref is None:
             return None
         return tuple(np.full(t.shape, v / DEG) for v in ref["bias_rad_s"])  # type: ignore[return-value]
+
+    def sigma_at(self, t_s: float) -> np.ndarray | None:
+        """The bias sigma (rad/s) of the newest history row at or before device time ``t_s``."""
+        with self._lock:
+            n = self._hn
+            if n == 0 or self._h[0, 0] > t_s:
+                return None
+            i = int(np.searchsorted(self._h[:n, 0], t_s, "right")) - 1
+            return self._h[i, 4:7].copy()
+
+    def axis_states(self, publish_sigma_dps: float = 0.05, inject_dps=(0.0, 0.0, 0.0)) -> list[dict[str, Any]]:
+        """Per bias axis: {"axis", "state", "bias_dps", "sigma_dps", "why"}; state one of "waiting",
+        "calibrated", "learning", "not observable".
+
+        CalibrationState carries no observability reason, so the view derives it: "calibrated" is
+        the estimator's published flag; otherwise "learning" while the run is younger than
+        ``OBS_WINDOW_S``, while the sigma shrank by at least ``OBS_SHRINK`` over that window, or while
+        it is within twice the publishing threshold; otherwise "not observable", with the reason
+        read from the same states: no constraint used, mostly high dynamics, or the axis near the
+        vertical without magnetometer or zero-rate updates (its bias only turns the heading)."""
+        s = self.state
+        if s is None:
+            return [{"axis": a, "state": "waiting", "bias_dps": math.nan, "sigma_dps": math.nan,
+                     "why": "no data yet"} for a in "xyz"]
+        b = np.asarray(s.gyro_bias_rad_s) / DEG - np.asarray(inject_dps, float)
+        sg = np.asarray(s.gyro_bias_sigma_rad_s) / DEG
+        age = s.t_s - self.first_t_s
+        then = self.sigma_at(s.t_s - OBS_WINDOW_S)
+        then_dps = None if then is None else then / DEG
+        used = {c for c, t in self.last_used_t.items() if s.t_s - t <= OBS_WINDOW_S}
+        with self._lock:
+            bins = [b_ for b_ in self._timeline if s.t_s - b_[0] <= OBS_WINDOW_S]
+        high = MOTION_LEVEL["high_dynamics"]
+        mostly_high = bool(bins) and sum(1 for b_ in bins if b_[1] >= high) > 0.5 * len(bins)
+        w, x, y, z = s.q_nb
+        down = (2 * (x * z - w * y), 2 * (y * z + w * x), w * w - x * x - y * y + z * z)  # C_nb[2, :]
+        out = []
+        for i, a in enumerate("xyz"):
+            row = {"axis": a, "bias_dps": float(b[i]), "sigma_dps": float(sg[i])}
+            if s.published[i]:
+                row.update(state="calibrated", why=f"published (σ below {publish_sigma_dps:g} deg/s, "
+                                                   "innovations consistent)")
+            elif age < OBS_WINDOW_S or then_dps is None:
+                row.update(state="learning", why=f"σ {sg[i]:.3f} → {publish_sigma_dps:g} deg/s")
+            elif sg[i] < (1.0 - OBS_SHRINK) * then_dps[i]:
+                row.update(state="learning", why=f"σ {then_dps[i]:.3f} → {sg[i]:.3f} in {OBS_WINDOW_S:g} s "
+                                                 f"(target {publish_sigma_dps:g})")
+            elif sg[i] <= 2.0 * publish_sigma_dps:
+                row.update(state="learning", why=f"σ {sg[i]:.3f}, near the {publish_sigma_dps:g} deg/s target; "
+                                                 "waiting for consistent innovations")
+            else:
+                if not used:
+                    why = f"no constraint used in the last {OBS_WINDOW_S:g} s"
+                elif mostly_high:
+                    why = "mostly high dynamics: the constraints are off"
+                elif abs(down[i]) > 0.9 and not used & {"mag", "zero_rate"}:
+                    why = ("about the vertical: only the magnetometer (heading) or lying still "
+                           "(zero rate) shows it")
+                else:
+                    why = f"σ has not shrunk in {OBS_WINDOW_S:g} s: this motion does not excite it"
+                row.update(state="not observable", why=f"{why} (σ {sg[i]:.3f} deg/s)")
+            out.append(row)
+        return out
+
+    def link_health(self, pipe, now_s: float | None = None) -> dict[str, Any]:
+        """The link in one line: {"state": "ok"|"dropping"|"stalled"|"paused"|"finished"|"none",
+        "rate", "dropped", "crc", "latency_ms", "text"}. ``rate`` is samples/s over the last
+        ``LINK_RATE_S`` (host time); "dropping": dropped samples or CRC errors grew in the last
+        ``LINK_BAD_S``; "stalled": no sample for ``LINK_STALL_S``."""
+        if pipe is None:
+            return {"state": "none", "rate": 0.0, "dropped": 0, "crc": 0, "latency_ms": math.nan,
+                    "text": "no device"}
+        now = time.monotonic() if now_s is None else now_s
+        st, ls = pipe.stats, pipe.source.stats
+        dropped = max(ls.dropped_samples, st.dropped_before)
+        bad = dropped + ls.crc_errors
+        hist = self._link
+        if not hist or st.samples != self._link_samples:
+            self._link_samples, self._link_new_s = st.samples, now
+        if not hist or now - hist[-1][0] >= 0.2:
+            hist.append((now, st.samples, bad))
+        old = [e for e in hist if now - e[0] <= LINK_RATE_S]
+        dt = now - old[0][0] if old else 0.0
+        rate = (st.samples - old[0][1]) / dt if dt >= 0.5 else st.samples_per_s
+        stalled = now - self._link_new_s >= LINK_STALL_S
+        recent_bad = any(e[2] < bad for e in hist if now - e[0] <= LINK_BAD_S)
+        if getattr(pipe, "finished", False):
+            state = "finished"
+        elif getattr(pipe, "paused", False):
+            state = "paused"
+        elif stalled:
+            state = "stalled"
+        elif recent_bad:
+            state = "dropping"
+        else:
+            state = "ok"
+        lat = st.last_latency_s
+        lat_ms = lat * 1e3 if lat == lat else math.nan
+        info = pipe.source.info
+        text = (f"{info.uri} · {rate:.0f} samples/s · dropped {dropped} · CRC errors {ls.crc_errors} · "
+                f"latency {'-' if lat_ms != lat_ms else f'{lat_ms:.0f} ms'}")
+        return {"state": state, "rate": rate, "dropped": dropped, "crc": ls.crc_errors, "latency_ms": lat_ms,
+                "text": text}
 
     def timeline_arrays(self) -> tuple[np.ndarray, ...]:
         """(t, motion, zero_rate, ..., mag): one logic trace per row of ``TIMELINE_ROWS``.
@@ -415,27 +650,32 @@ class BenchView:
                                          thickness=2.0, thickness_units="screen", scale=1.0 / self.PATH_SCALE)
 
         gui = server.gui
-        with gui.add_folder("Status"):
-            self.md_status = gui.add_markdown("**motion** waiting for data")
+        # the first screen (1280x800 and up): axis states and link, the bias plot, the constraint
+        # strip; the counters and the NIS/R table below, in folders that start closed
+        self._plot_mode_chosen = False  # the user picked a plot mode: no automatic switch
+        self._y_shown: tuple[float, float] | None = None
+        with gui.add_folder("Calibration"):
+            self.html_calibration = gui.add_html(self._calibration_html())
             self.marker = gui.add_html(self._marker_html())
-        with gui.add_folder("Constraint activity"):
-            self.cb = {c: gui.add_checkbox(CONSTRAINT_LABELS[c], False, disabled=True) for c in CONSTRAINTS}
-            self.md_constraints = gui.add_markdown(self.model.constraint_markdown())
+        with gui.add_folder("Bias convergence") as self._bias_folder:
+            self.dd_plot = gui.add_dropdown("Plot", PLOT_MODES, initial_value=PLOT_MODES[0])
+            self.dd_plot.on_update(lambda _e: self._choose_plot_mode())
+            self._plot_asked = PLOT_MODES[0]
+            self.plot = self._add_bias_plot(("bias", False, False))
+        with gui.add_folder("Constraints and motion, last 3 min"):
             row_colors = ("#7f7f7f", "#17becf", "#9467bd", "#8c564b", "#e377c2", "#bcbd22", "#ff7f0e",
                           "#2ca02c", "#d62728")
             tl_series = [uplot.Series(label="t [s]")] + [
-                uplot.Series(label=CONSTRAINT_LABELS.get(r, "motion (static..high)"), stroke=c, width=3)
+                uplot.Series(label=CONSTRAINT_LABELS.get(r, "motion (static..high)"), stroke=c, width=2)
                 for r, c in zip(TIMELINE_ROWS, row_colors)]
             labels = tuple(TIMELINE_LABELS[r] for r in TIMELINE_ROWS)
             self.timeline = gui.add_uplot(
                 data=_placeholder(len(TIMELINE_ROWS) + 1), series=tuple(tl_series),
-                title="Constraint timeline (last 3 min)",
                 scales={"x": uplot.Scale(time=False, auto=True), "y": uplot.Scale(auto=False, range=(-0.2, float(len(TIMELINE_ROWS))))},
-                axes=(uplot.Axis(), uplot.Axis(splits=tuple(k + 0.35 for k in range(len(TIMELINE_ROWS))),
-                                               values=labels, size=100)),
-                legend=uplot.Legend(show=False), aspect=1.6)
-        with gui.add_folder("Bias convergence") as self._bias_folder:
-            self.plot = self._add_bias_plot(with_reference=False)
+                axes=(uplot.Axis(size=22, font="10px sans-serif"),
+                      uplot.Axis(splits=tuple(k + 0.35 for k in range(len(TIMELINE_ROWS))), values=labels,
+                                 size=72, font="10px sans-serif", gap=2)),
+                legend=uplot.Legend(show=False), height=135, padding=(6, 12, 0, 0))
         if replay is not None:
             self._add_replay_panel(gui, replay)
         with gui.add_folder("Controls"):
@@ -453,8 +693,15 @@ class BenchView:
             self.cb_pause.on_update(lambda _e: setattr(self, "paused", bool(self.cb_pause.value)))
             self.btn_save = gui.add_button("Save calibration for this device", visible=replay is None)
             self.btn_save.on_click(lambda _e: self.save_calibration())
+            self.dd_window = gui.add_dropdown("Bias plot: last", tuple(PLOT_WINDOWS), initial_value="2 min")
+            self.dd_window.on_update(lambda _e: self.model.set_window(PLOT_WINDOWS[str(self.dd_window.value)]))
             self.cb_path = gui.add_checkbox(f"Show walked path (1:{self.PATH_SCALE:g})", True)
             self.cb_path.on_update(lambda _e: setattr(self.path, "visible", bool(self.cb_path.value)))
+        with gui.add_folder("Status and counters", expand_by_default=False):
+            self.md_status = gui.add_markdown("**motion** waiting for data")
+        with gui.add_folder("Constraints: NIS, R, verdicts", expand_by_default=False):
+            self.cb = {c: gui.add_checkbox(CONSTRAINT_LABELS[c], False, disabled=True) for c in CONSTRAINTS}
+            self.md_constraints = gui.add_markdown(self.model.constraint_markdown())
         if replay is not None:
             self._reference_from_recording(replay)
         self._thread = threading.Thread(target=self._render_loop, name="gyrocal-view", daemon=True)
@@ -483,36 +730,71 @@ class BenchView:
         return (f"**replay** {r.name} · {state} at {speed}  \n"
                 f"**position** {r.position_s:.1f} / {r.duration_s:.1f} s")
 
-    def _add_bias_plot(self, with_reference: bool, with_injected: bool = False, order: float | None = None):
-        """The bias plot: estimate and ±1σ band per axis, the reference as dashed lines, and the
-        injected bias as dotted lines while one is injected (the estimate then includes it, as the
-        filter sees it, and the reference line is the device's reference plus the injected part).
+    def _add_bias_plot(self, layout: tuple[str, bool, bool], order: float | None = None):
+        """The bias plot for ``layout`` = (mode, with_reference, with_injected).
 
-        viser's uPlot does not take new series on a live chart, so the plot is rebuilt (in place)
-        when a reference or an injection appears or goes."""
+        "bias": estimate and ±1σ band per axis, the reference as dashed lines, and the injected
+        bias as dotted lines while one is injected (the estimate then includes it, as the filter
+        sees it, and the reference line is the device's reference plus the injected part).
+        "error vs reference": the estimate (injected part removed) minus the reference, its ±1σ
+        band, and the reference as the dashed zero line.
+
+        No legend (its rows of empty readouts took more room than the plot): the axis colours are
+        the ones of the axis rows above it. viser's uPlot does not take new series on a live chart,
+        so the plot is rebuilt (in place) when the layout changes; the y range is set by the server
+        (``bias_plot_range``, ``hold_range``) and sent only when it moves."""
         import viser.uplot as uplot
 
-        colors = ("#d62728", "#2ca02c", "#1f77b4")
+        mode, with_reference, with_injected = layout
+        name = "b" if mode == "bias" else "e"
         series = [uplot.Series(label="t [s]")]
-        series += [uplot.Series(label=f"b_{a} [deg/s]", stroke=c, width=2) for a, c in zip("xyz", colors)]
-        for a, c in zip("xyz", colors):
+        series += [uplot.Series(label=f"{name}_{a} [deg/s]", stroke=c, width=2) for a, c in zip("xyz", AXIS_COLORS)]
+        for a, c in zip("xyz", AXIS_COLORS):
             series += [uplot.Series(label=f"{a}-σ", stroke=c + "55", width=1),
                        uplot.Series(label=f"{a}+σ", stroke=c + "55", width=1)]
         notes = []
-        if with_reference:
-            series += [uplot.Series(label=f"ref {a}", stroke=c, width=1.5, dash=(6.0, 4.0))
-                       for a, c in zip("xyz", colors)]
-            notes.append("dashed: reference" + (" + injected" if with_injected else ""))
-        if with_injected:
-            series += [uplot.Series(label=f"injected {a}", stroke=c, width=1.5, dash=(2.0, 3.0))
-                       for a, c in zip("xyz", colors)]
-            notes.append("dotted: injected")
-        bands = tuple(uplot.Band(series=(5 + 2 * i, 4 + 2 * i), fill=c + "22") for i, c in enumerate(colors))
-        self._plot_layout = (with_reference, with_injected)
+        if mode != "bias":
+            series.append(uplot.Series(label="reference", stroke="#333333", width=1.5, dash=(6.0, 4.0)))
+            title = "Error vs reference ± 1σ, deg/s"
+        else:
+            title = "Gyro bias ± 1σ, deg/s"
+            if with_reference:
+                series += [uplot.Series(label=f"ref {a}", stroke=c, width=1.5, dash=(6.0, 4.0))
+                           for a, c in zip("xyz", AXIS_COLORS)]
+                notes.append("dashed: reference" + (" + injected" if with_injected else ""))
+            if with_injected:
+                series += [uplot.Series(label=f"injected {a}", stroke=c, width=1.5, dash=(2.0, 3.0))
+                           for a, c in zip("xyz", AXIS_COLORS)]
+                notes.append("dotted: injected")
+            if str(self.dd_plot.value) != "bias":
+                notes.append("no reference yet")
+        bands = tuple(uplot.Band(series=(5 + 2 * i, 4 + 2 * i), fill=c + "22") for i, c in enumerate(AXIS_COLORS))
+        self._plot_layout = layout
         return self.server.gui.add_uplot(
             data=_placeholder(len(series)), series=tuple(series), bands=bands,
-            title="Gyro bias ± 1σ" + (f" ({'; '.join(notes)})" if notes else ""),
-            scales={"x": uplot.Scale(time=False, auto=True)}, aspect=1.6, order=order)
+            title=title + (f" ({'; '.join(notes)})" if notes else ""),
+            scales=self._bias_scales(), axes=(uplot.Axis(size=28), uplot.Axis(size=48)),
+            legend=uplot.Legend(show=False), height=215, padding=(4, 12, 0, 0), order=order)
+
+    def _bias_scales(self) -> dict:
+        import viser.uplot as uplot
+
+        sc = {"x": uplot.Scale(time=False, auto=True)}
+        if self._y_shown is not None:
+            sc["y"] = uplot.Scale(auto=False, range=self._y_shown)
+        return sc
+
+    def _choose_plot_mode(self) -> None:
+        self._plot_mode_chosen = True
+
+    def plot_mode(self) -> str:
+        """The mode the bias plot shows: "error vs reference" when asked for and a reference is
+        known, else "bias". The first reference switches it to "error vs reference" once, unless
+        the user has picked a mode."""
+        if self.model.reference is not None and not self._plot_mode_chosen and str(self.dd_plot.value) == "bias":
+            self._plot_mode_chosen = True  # once
+            self.dd_plot.value = PLOT_MODES[1]
+        return PLOT_MODES[1] if str(self.dd_plot.value) != "bias" and self.model.reference is not None else "bias"
 
     @staticmethod
     def _recording_reference(rec, t0_s: float, t1_s: float) -> dict[str, Any] | None:
@@ -641,6 +923,54 @@ class BenchView:
         return str(path)
 
     # -------------------------------------------------------------- rendering
+    def _publish_sigma_dps(self) -> float:
+        cfg = getattr(self.pipe, "config", None)
+        return float(getattr(cfg, "publish_sigma_dps", None) or 0.05)
+
+    def _calibration_html(self) -> str:
+        """The first lines of the panel: motion and the constraints in use, one row per bias axis
+        (state, estimate ± sigma, and why while not calibrated), the link health line, any error.
+        The rows carry ``data-axis``/``data-state``/``data-bias``/``data-sigma`` for scripts and
+        tests; the block ``#calibration`` carries ``data-t`` (device time of the state shown)."""
+        import html
+
+        m = self.model
+        s = m.state
+        inj = self._inject()
+        head = "waiting for data"
+        if s is not None:
+            using = " + ".join(TIMELINE_LABELS.get(c, c) for c in m.active) or "no constraint"
+            head = f"<b>{html.escape(s.motion.replace('_', ' '))}</b> · t {s.t_s:.1f} s · using {html.escape(using)}"
+        rows = []
+        for i, a in enumerate(m.axis_states(self._publish_sigma_dps(), inj)):
+            fg, bg = STATE_STYLE[a["state"]]
+            num = "" if a["bias_dps"] != a["bias_dps"] else f"{a['bias_dps']:+.3f} ± {a['sigma_dps']:.3f}"
+            why = "" if a["state"] == "calibrated" else (
+                f'<div style="font-size:11px;color:#666;margin:0 0 2px 18px;line-height:1.25">'
+                f"{html.escape(a['why'])}</div>")
+            rows.append(
+                f'<div class="axis-state" data-axis="{a["axis"]}" data-state="{a["state"]}" '
+                f'data-bias="{a["bias_dps"]:.5f}" data-sigma="{a["sigma_dps"]:.5f}">'
+                f'<div style="display:flex;align-items:center;gap:6px;line-height:1.6">'
+                f'<b style="color:{AXIS_COLORS[i]};width:12px">{a["axis"]}</b>'
+                f'<span style="color:{fg};background:{bg};border-radius:4px;padding:0 6px;font-size:12px;'
+                f'font-weight:600">{a["state"]}</span>'
+                f'<span style="margin-left:auto;font-variant-numeric:tabular-nums">{num}</span></div>{why}</div>')
+        link = self.model.link_health(self.pipe)
+        rec = self.recorder
+        recording = f"recording {html.escape(Path(str(rec.path)).name)}" if rec is not None else "not recording"
+        lines = [f'<div style="font-size:12px;color:#444;margin-bottom:2px">{head}'
+                 f'<span style="float:right;color:#888">deg/s{", injected part removed" if any(inj) else ""}</span></div>',
+                 *rows,
+                 f'<div id="link-health" data-state="{link["state"]}" style="font-size:12px;color:#444;margin-top:4px">'
+                 f'<span style="color:{LINK_COLORS[link["state"]]}">●</span> link {link["state"]} · '
+                 f'{html.escape(link["text"])} · {recording}</div>']
+        if self.error:
+            lines.append(f'<div style="font-size:12px;color:#b0001e;margin-top:2px"><b>error</b> '
+                         f'{html.escape(self.error)}</div>')
+        t = f"{s.t_s:.4f}" if s is not None else ""
+        return f'<div id="calibration" data-t="{t}" style="font-size:13px">{"".join(lines)}</div>'
+
     def _marker_html(self) -> str:
         s = self.model.state
         active = ",".join(self.model.active) if s else ""
@@ -684,6 +1014,7 @@ class BenchView:
                 self.md_status.content = self.model.status_markdown(
                     self.pipe, str(rec.path) if rec is not None else None, self._inject(), self.error, backlog)
                 self.md_constraints.content = self.model.constraint_markdown()
+                self.html_calibration.content = self._calibration_html()
                 if self.replay is not None:
                     self.md_replay.content = self._replay_markdown()
             if plot and s is not None:  # nothing to plot before the first state
@@ -692,21 +1023,39 @@ class BenchView:
     def _render_plots(self) -> None:
         inj = tuple(float(v) for v in self._inject())
         injected = any(inj)
-        arrays = self.model.plot_arrays((0.0, 0.0, 0.0) if injected else inj)  # (deg/s) as the filter sees it
-        t = arrays[0]
-        ref = self.model.reference_arrays(t)
-        extra: tuple = ()
-        if ref is not None:
-            extra += tuple(r + v for r, v in zip(ref, inj)) if injected else tuple(ref)
-        if injected:
-            extra += tuple(np.full(t.shape, v) for v in inj)
-        layout = (ref is not None, injected)
-        if layout != self._plot_layout:
+        mode = self.plot_mode()
+        if mode == "bias":
+            arrays = self.model.plot_arrays()  # (deg/s) as the filter sees it
+            t = arrays[0]
+            ref = self.model.reference
+            extra: tuple = ()
+            levels: list[float] = []
+            if ref is not None:
+                levels += [v / DEG + d for v, d in zip(ref["bias_rad_s"], inj)]
+            if injected:
+                levels += list(inj)
+            extra = tuple(np.full(t.shape, v) for v in levels)
+            layout = ("bias", ref is not None, injected)
+        else:
+            arrays = self.model.error_arrays(inj)
+            t = arrays[0]
+            extra, levels = (), [0.0]
+            layout = ("error", True, False)
+        if t.size:  # never an empty chart: see _placeholder
+            y = hold_range(self._y_shown, bias_plot_range(arrays, levels, first_t_s=self.model.first_t_s))
+        else:
+            y = self._y_shown
+        if layout != self._plot_layout or str(self.dd_plot.value) != self._plot_asked:
+            self._plot_asked = str(self.dd_plot.value)
+            self._y_shown = y
             order = self.plot.order
             self.plot.remove()
             with self._bias_folder:
-                self.plot = self._add_bias_plot(*layout, order=order)
-        if t.size:  # never an empty chart: see _placeholder
+                self.plot = self._add_bias_plot(layout, order=order)
+        elif y != self._y_shown:
+            self._y_shown = y
+            self.plot.scales = self._bias_scales()
+        if t.size:
             self.plot.data = arrays + extra
         timeline = self.model.timeline_arrays()
         if timeline[0].size:

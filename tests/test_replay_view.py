@@ -81,7 +81,7 @@ def test_replay_view_paced_pause_seek_stop(walk, tmp_path):
         ref = view.model.reference
         assert ref is not None and ref["source"] == "final static period"
         assert abs(ref["t0_s"] - rec.t_s[0] - walk.meta()["static_start_s"]) < 2.0
-        assert len(view.plot.data) == 13
+        assert view.plot_mode() == "error vs reference" and len(view.plot.data) == 11  # error vs it
         assert view.pipe is player and f"replay:{path.name}" in view.md_status.content
         # pause: the position holds
         view.cb_replay_pause.value = True

@@ -205,8 +205,17 @@ def test_view_server_on_live_pipeline(tmp_path, monkeypatch):
         time.sleep(1.0)
         ref = view.toggle_reference()
         assert ref is not None and ref["n"] > 50 and ref["t1_s"] > ref["t0_s"]
+        # the first reference switches the plot to the error against it (zero line = reference)
+        view.render(plot=True)
+        d = view.plot.data
+        assert str(view.dd_plot.value) == "error vs reference" and len(d) == 11 and np.allclose(d[10], 0.0)
+        shown = view.model.plot_arrays()
+        assert np.allclose(d[1], shown[1] - np.degrees(ref["bias_rad_s"][0]))
+        assert np.allclose(d[9] - d[8], shown[9] - shown[8])  # the z band, moved with the estimate
+        view.dd_plot.value = "bias"  # the page's toggle: back to the bias, the reference dashed
         view.render(plot=True)
         assert len(view.plot.data) == 13 and np.allclose(view.plot.data[10], np.degrees(ref["bias_rad_s"][0]))
+        assert view.plot_mode() == "bias"  # chosen by the user: no switch back
         assert "**reference** (marked" in view.md_status.content and 'data-reference="' in view.marker.content
         view.toggle_recording()
         assert read_recording_mcap(path).meta["marked_reference_s"] == (ref["t0_s"], ref["t1_s"])
