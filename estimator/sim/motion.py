@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ._math import bump, exp_so3, frame_from_yz, log_so3, rot_x, rot_y, rot_z, smoothstep
+from .realism import Realism, uniform
 
 DEG = np.pi / 180.0
 TWO_PI = 2.0 * np.pi
@@ -53,6 +54,45 @@ class _SumOfSines:
         return np.sum(self.a[None] * np.sin(arg), axis=-1)
 
 
+class _BandSines:
+    """A 3-axis sum of ``n`` sinusoids per axis, frequencies log-uniform in [f_lo, f_hi], scaled to an
+    exact RMS per axis (of the signal, or of its time derivative with ``of_rate``). ``tilt`` > 0 makes
+    the spectrum fall with frequency (amplitude ~ f^-tilt: 0.5 = power ~ 1/f, like postural sway)."""
+
+    def __init__(self, rng: np.random.Generator, rms, f_lo: float, f_hi: float, n: int = 4,
+                 of_rate: bool = False, tilt: float = 0.0) -> None:
+        rms = np.broadcast_to(np.asarray(rms, float), (3,))
+        self.f = np.exp(rng.uniform(np.log(f_lo), np.log(f_hi), (3, n)))
+        self.ph = rng.uniform(0.0, TWO_PI, (3, n))
+        w = rng.uniform(0.5, 1.0, (3, n)) * (self.f / f_lo) ** -tilt
+        if of_rate:
+            w = w / (TWO_PI * self.f)
+            norm = np.sqrt(np.sum((w * TWO_PI * self.f) ** 2 / 2.0, axis=1, keepdims=True))
+        else:
+            norm = np.sqrt(np.sum(w * w / 2.0, axis=1, keepdims=True))
+        self.a = w / norm * rms[:, None]
+
+    def __call__(self, t: np.ndarray) -> np.ndarray:
+        arg = TWO_PI * self.f[None] * np.asarray(t, float)[:, None, None] + self.ph[None]
+        return np.sum(self.a[None] * np.sin(arg), axis=-1)
+
+    def integral(self, t: np.ndarray, t0: float) -> np.ndarray:
+        """Integral from ``t0`` to ``t`` (analytic)."""
+        w = TWO_PI * self.f[None]
+        t = np.asarray(t, float)[:, None, None]
+        return np.sum(self.a[None] / w * (np.cos(w * t0 + self.ph[None]) - np.cos(w * t + self.ph[None])), axis=-1)
+
+
+def _unit_rows(v: np.ndarray) -> np.ndarray:
+    return v / np.linalg.norm(v, axis=1, keepdims=True)
+
+
+def _split(total_deg, weights) -> np.ndarray:
+    """Per-axis RMS (rad) with the given axis weights whose root-sum-square is ``total_deg``."""
+    w = np.asarray(weights, float)
+    return float(total_deg) * DEG * w / np.linalg.norm(w)
+
+
 @dataclass
 class Gait:
     """Step timing shared by everything attached to the walker."""
@@ -62,15 +102,23 @@ class Gait:
     t_start_s: float  # first movement
     t_stop_s: float  # standing still again
     ramp_s: float
+    pauses: tuple = ()  # (a, b, ramp): slowing from a, standing from a + ramp to b, walking again by b + ramp
+    cadence: object = None  # relative cadence variation c(t) (a _BandSines, first column), or None
 
     def envelope(self, t: np.ndarray) -> np.ndarray:
         """0 standing, 1 walking, smooth start and stop."""
         up = smoothstep((t - self.t_start_s) / self.ramp_s)
         down = 1.0 - smoothstep((t - (self.t_stop_s - self.ramp_s)) / self.ramp_s)
-        return up * down
+        env = up * down
+        for a, b, r in self.pauses:
+            env = env * (1.0 - smoothstep((t - a) / r) * (1.0 - smoothstep((t - b) / r)))
+        return env
 
     def phase(self, t: np.ndarray) -> np.ndarray:
         """Step phase (rad): one cycle per step, half a cycle per stride... per leg: phi / 2."""
+        if self.cadence is not None:
+            drift = self.cadence.integral(t, self.t_start_s)[:, 0]
+            return TWO_PI * self.f_step_hz * (t - self.t_start_s + drift) + self.phase0
         return TWO_PI * self.f_step_hz * (t - self.t_start_s) + self.phase0
 
 
@@ -84,6 +132,9 @@ class _Pose:
 
     tremor_gain = 1.0
     hand_held = True
+    wander_gain = 1.0  # pointing wander relative to the body (realism)
+    heel_gain = 1.0  # fraction of the pelvis heel-strike jolt reaching the device (realism)
+    ring_gain = (1.0, 1.0)  # (rotation, translation) gain of the post-strike ringing (realism)
 
     def __call__(self, t: np.ndarray, e: np.ndarray, phi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         r_limb = self.limb(t, e, phi)
@@ -104,6 +155,7 @@ class HoldPose(_Pose):
     absorbs part of the body's bounce; the wrist adds 2-5 deg (peak to peak) step-synchronous wobble."""
 
     tremor_gain = 1.0
+    heel_gain = 0.35
 
     def __init__(self, rng: np.random.Generator) -> None:
         self.anchor = np.array([0.0, 0.15, -0.50])  # right shoulder above the pelvis
@@ -137,6 +189,10 @@ class EarPose(_Pose):
     """At the right ear, screen facing the head: device y roughly up, roll 70-90 deg; head bobbing."""
 
     tremor_gain = 0.7
+    wander_gain = 0.5
+    heel_gain = 0.6
+    ring_gain = (0.6, 1.0)
+    head = None  # head turns and nods about the neck (realism): _BandSines, columns yaw, pitch
 
     def __init__(self, rng: np.random.Generator) -> None:
         self.anchor = np.array([0.0, 0.0, -0.55])  # neck
@@ -151,7 +207,11 @@ class EarPose(_Pose):
         roll = e * self.amp[0] * np.sin(0.5 * phi + self.ph[0])
         pitch = e * self.amp[1] * np.sin(phi + self.ph[1])
         yaw = e * self.amp[2] * np.sin(0.5 * phi + self.ph[2])
-        return rot_z(yaw) @ rot_y(pitch) @ rot_x(roll)
+        r = rot_z(yaw) @ rot_y(pitch) @ rot_x(roll)
+        if self.head is not None:
+            h = self.head(t) * (0.15 + 0.85 * np.clip(e, 0.0, None))[:, None]
+            r = rot_z(h[:, 0]) @ rot_y(h[:, 1]) @ r
+        return r
 
 
 class DanglingPose(_Pose):
@@ -159,6 +219,9 @@ class DanglingPose(_Pose):
     shoulder, device long axis along the arm."""
 
     tremor_gain = 0.5
+    wander_gain = 0.7
+    heel_gain = 1.0
+    ring_gain = (1.2, 1.0)
 
     def __init__(self, rng: np.random.Generator) -> None:
         self.anchor = np.array([0.0, 0.20, -0.45])
@@ -188,6 +251,9 @@ class PocketPose(_Pose):
 
     tremor_gain = 0.2
     hand_held = False
+    wander_gain = 0.3
+    heel_gain = 2.0
+    ring_gain = (1.5, 1.8)
 
     def __init__(self, rng: np.random.Generator) -> None:
         self.anchor = np.array([0.0, 0.10, 0.0])
@@ -215,6 +281,9 @@ class BackpackPose(_Pose):
 
     tremor_gain = 0.2
     hand_held = False
+    wander_gain = 0.3
+    heel_gain = 0.8
+    ring_gain = (0.6, 1.0)
 
     def __init__(self, rng: np.random.Generator) -> None:
         self.anchor = np.array([-0.20, 0.0, -0.40])
@@ -261,10 +330,14 @@ class WalkMotion:
 
     Timeline: stand still (2-3 s, quasi-static) -> walk legs of 10-30 s with 90-180 deg turns ->
     stop -> bring the device to the hand (high dynamics unless already hand-held) -> hold still in
-    front for ``final_static_s`` (quasi-static).
+    front for ``final_static_s`` (quasi-static). ``realism`` (with one generator per switch in
+    ``streams``) adds the effects of ``Realism``; the base walk (route, poses, gestures) stays the
+    one drawn from ``rng``.
     """
 
-    def __init__(self, context: str, duration_s: float, final_static_s: float, rng: np.random.Generator):
+    def __init__(self, context: str, duration_s: float, final_static_s: float, rng: np.random.Generator,
+                 realism: Realism | None = None, streams: dict | None = None):
+        self.realism = realism = realism if realism is not None else Realism()
         self.context = context
         self.duration_s = float(duration_s)
         self.static_start_s = self.duration_s - float(final_static_s)
@@ -295,7 +368,118 @@ class WalkMotion:
         self._make_turns(rng)
         self._make_schedule(rng)
         self._make_gestures(rng)
+        self._make_realism(realism, streams)
         self._make_quadrature()
+
+    # -- realism ---------------------------------------------------------------------------------
+    def _make_realism(self, r: Realism, streams):
+        self.sway = self.hand_sway = self.tremor = self.wander = None
+        self.speed_var = self.amp_var = None
+        self.heel = None
+        self.pauses = ()
+        if not r.any:
+            return
+        if streams is None:
+            raise ValueError("realism effects need their random streams")
+        g = self.gait
+        if r.gait_randomness:
+            q = streams["gait_randomness"]
+            c_rms = float(uniform(q, r.cadence_rms))
+            slow = _BandSines(q, c_rms * np.sqrt(0.7), 0.005, 0.05, n=3)
+            fast = _BandSines(q, c_rms * np.sqrt(0.3), 0.2, 0.8, n=4)
+            cad = _BandSines.__new__(_BandSines)
+            cad.f, cad.ph = np.hstack([slow.f, fast.f]), np.hstack([slow.ph, fast.ph])
+            cad.a = np.hstack([slow.a, fast.a])
+            g.cadence = cad
+            self.speed_var = _BandSines(q, float(uniform(q, r.speed_rms)), 0.005, 0.1, n=3)
+            self.amp_var = _BandSines(q, float(uniform(q, r.step_amplitude_rms)), 0.2, 1.0, n=4)
+            self.bounce_m = 0.5 * float(uniform(q, r.bounce_pp_m))
+            self.poses["hold"].torso_bounce_m = self.bounce_m
+            g.f_step_hz = float(uniform(q, r.cadence_hz))
+            self.speed_m_s = float(uniform(q, r.speed_m_s))
+        if r.pauses:
+            self._make_pauses(streams["pauses"], r)
+        if r.sway:
+            q = streams["sway"]
+            self.sway = _BandSines(q, _split(uniform(q, r.sway_trunk_rms_deg), (1.0, 1.0, 0.3)), 0.05, 1.0, n=5, tilt=0.5)
+            self.hand_sway = _BandSines(q, _split(uniform(q, r.sway_hand_rms_deg), (1.0, 1.0, 1.0)), 0.2, 1.5, n=5, tilt=0.5)
+            self.tremor = _BandSines(q, float(uniform(q, r.tremor_rate_rms_dps)) * DEG, 8.0, 12.0, n=4,
+                                     of_rate=True)
+        if r.pointing_wander:
+            q = streams["pointing_wander"]
+            self.wander = _BandSines(q, _split(uniform(q, r.wander_rms_deg), (1.0, 1.0, 1.0)), 0.02, 0.3, n=4, tilt=0.5)
+            head = _BandSines(q, _split(uniform(q, r.head_rms_deg), (1.0, 0.6, 0.0)), 0.05, 0.5, n=4, tilt=0.5)
+            self.poses["ear"].head = lambda t, h=head: h(t)[:, :2]
+        if r.heel_strike:
+            q = streams["heel_strike"]
+            n_steps = int(np.ceil(2.3 * self.duration_s)) + 16
+            sigma = float(uniform(q, r.heel_strike_sigma_s))
+            peak = float(uniform(q, r.heel_strike_m_s2))
+            axes = _unit_rows(q.standard_normal((n_steps, 3)))
+            f_ring = float(uniform(q, r.ring_hz)) * q.uniform(0.85, 1.15, n_steps)
+            w_ring = TWO_PI * f_ring
+            ring_dir = _unit_rows(q.standard_normal((n_steps, 3)) * np.array([0.6, 0.6, 1.0]))
+            ring_axes = _unit_rows(q.standard_normal((n_steps, 3)))
+            self.heel = dict(
+                to_rad=TWO_PI * g.f_step_hz,  # seconds -> step phase
+                sigma_s=sigma,
+                amp_m=peak * sigma * sigma * q.uniform(0.7, 1.3, n_steps),  # z = A exp(-x^2/2): z'' = A / sigma^2
+                rot_rad=axes * (float(uniform(q, r.heel_strike_rot_deg)) * DEG * q.uniform(0.5, 1.5, n_steps))[:, None],
+                phase=np.pi - 0.3,
+                ring_sigma_s=float(uniform(q, r.ring_sigma_s)),
+                ring_w=w_ring,
+                ring_ph=q.uniform(0.0, TWO_PI, n_steps),
+                ring_m=ring_dir * (float(uniform(q, r.ring_m_s2)) * q.uniform(0.6, 1.4, n_steps) / w_ring ** 2)[:, None],
+                ring_rad=ring_axes * (float(uniform(q, r.ring_deg)) * DEG * q.uniform(0.6, 1.4, n_steps))[:, None],
+            )
+
+    def _make_pauses(self, q: np.random.Generator, r: Realism):
+        g = self.gait
+        walk_len = g.t_stop_s - g.t_start_s
+        n = int(q.poisson(r.pauses_per_min * walk_len / 60.0))
+        if walk_len > 40.0:
+            n = max(n, 1)
+        n = min(n, 6)
+        busy = [(a - 2.0, b + 2.0) for a, b in self.windows]
+        busy += [(t0 - 2.0, t0 + dur + 2.0) for t0, dur, *_ in self.turns]
+        busy += [(t0 - 1.5, t0 + dur + 1.5) for t0, dur, *_ in self.gestures]
+        lo, hi = g.t_start_s + g.ramp_s + 4.0, g.t_stop_s - g.ramp_s - 4.0
+        pauses = []
+        for _ in range(n):
+            ramp = float(q.uniform(0.8, 1.5))
+            stand = float(uniform(q, r.pause_s))
+            for _try in range(30):
+                a = float(q.uniform(lo, hi))
+                b = a + ramp + stand
+                if b + ramp < hi and all(b + ramp < x or a > y for x, y in busy):
+                    pauses.append((a, b, ramp))
+                    busy.append((a - 3.0, b + ramp + 3.0))
+                    break
+        self.pauses = tuple(sorted(pauses))
+        g.pauses = self.pauses
+
+    def _heel_jolt(self, t, e, phi):
+        """Heel-strike jolts: a sharp vertical pulse and rotation at each strike, then a Gabor-shaped
+        ringing (4-8 Hz) of the limb and device. Returns the position offset (m, torso frame), the
+        position offset of the ringing and the rotation vectors (rad) of the pulse and the ringing."""
+        h = self.heel
+        x = phi - h["phase"]
+        k0 = np.floor(x / TWO_PI + 0.5)
+        p_hs, p_ring = np.zeros((len(t), 3)), np.zeros((len(t), 3))
+        r_hs, r_ring = np.zeros((len(t), 3)), np.zeros((len(t), 3))
+        n = len(h["amp_m"])
+        for dk in (-1.0, 0.0, 1.0):  # the nearest strike and its neighbours: smooth across steps
+            k = k0 + dk
+            tau = (x - TWO_PI * k) / h["to_rad"]  # time since strike k (s, at the nominal cadence)
+            i = np.clip(k.astype(int) + 8, 0, n - 1)
+            pulse = e * np.exp(-0.5 * (tau / h["sigma_s"]) ** 2)
+            p_hs[:, 2] += pulse * h["amp_m"][i]
+            r_hs += pulse[:, None] * h["rot_rad"][i]
+            ts = tau - 1.5 * h["ring_sigma_s"]
+            gab = e * np.exp(-0.5 * (ts / h["ring_sigma_s"]) ** 2) * np.sin(h["ring_w"][i] * ts + h["ring_ph"][i])
+            p_ring += gab[:, None] * h["ring_m"][i]
+            r_ring += gab[:, None] * h["ring_rad"][i]
+        return p_hs, p_ring, r_hs, r_ring
 
     # -- path ----------------------------------------------------------------------------------
     def _make_turns(self, rng):
@@ -323,6 +507,8 @@ class WalkMotion:
 
     def speed(self, t: np.ndarray) -> np.ndarray:
         v = self.speed_m_s * self.gait.envelope(t)
+        if self.speed_var is not None:
+            v = v * (1.0 + self.speed_var(t)[:, 0])
         for t0, dur, _, dip in self.turns:
             v = v * (1.0 - dip * bump((t - t0) / dur))
         return v
@@ -439,10 +625,20 @@ class WalkMotion:
         p = np.empty((len(t), 3))
         c = np.empty((len(t), 3, 3))
         gain = np.empty(len(t))
+        extra = {}  # realism gains per pose, blended like the tremor gain
+        if self.realism.any:
+            body = self.realism.body_tremor_gain
+            extra = {"hand": lambda ps: 1.0 if ps.hand_held else 0.0,
+                     "tremor": lambda ps: 1.0 if ps.hand_held else body,
+                     "wander": lambda ps: ps.wander_gain, "heel": lambda ps: ps.heel_gain,
+                     "ring_r": lambda ps: ps.ring_gain[0], "ring_t": lambda ps: ps.ring_gain[1]}
+        xg = {k: np.empty(len(t)) for k in extra}
         for i, name in enumerate(self.pose_names):  # steady parts
             sel = (t >= edges[2 * i]) & (t < edges[2 * i + 1])
             p[sel], c[sel] = cache[name][0][sel], cache[name][1][sel]
             gain[sel] = self.poses[name].tremor_gain
+            for k, f in extra.items():
+                xg[k][sel] = f(self.poses[name])
         for i, (a, b) in enumerate(self.windows):  # blends
             sel = (t >= a) & (t < b)
             if not sel.any():
@@ -464,6 +660,8 @@ class WalkMotion:
             p[sel] = (1.0 - s)[:, None] * pa + s[:, None] * pb + bump(x)[:, None] * arc[None]
             ga, gb = self.poses[na].tremor_gain, self.poses[nb].tremor_gain
             gain[sel] = (1.0 - s) * ga + s * gb
+            for k, f in extra.items():
+                xg[k][sel] = (1.0 - s) * f(self.poses[na]) + s * f(self.poses[nb])
         # gestures: quick device rotations about its own centre
         for t0, dur, *rv in self.gestures:
             sel = (t > t0) & (t < t0 + dur)
@@ -472,15 +670,31 @@ class WalkMotion:
         # hand tremor / body sway
         p += gain[:, None] * (self.tremor_pos(t) + self.tremor_pos_fast(t))
         c = c @ exp_so3(gain[:, None] * (self.tremor_rot(t) + self.tremor_rot_fast(t)))
-        return p, c
+        if not extra:
+            return p, c
+        rv = np.zeros((len(t), 3))
+        if self.hand_sway is not None:
+            rv += xg["hand"][:, None] * self.hand_sway(t) + xg["tremor"][:, None] * self.tremor(t)
+        if self.wander is not None:
+            rv += xg["wander"][:, None] * self.wander(t)
+        if self.heel is not None:
+            hp, pr, hr, rr = self._heel_jolt(t, e, phi)
+            p += xg["heel"][:, None] * hp + xg["ring_t"][:, None] * pr
+            rv += xg["heel"][:, None] * hr + xg["ring_r"][:, None] * rr
+        return p, c @ exp_so3(rv)
 
     def pose(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Device position relative to ``walker_pos`` (NED, m) and attitude C_nb at times ``t``."""
         t = np.asarray(t, float)
         e, phi = self.gait.envelope(t), self.gait.phase(t)
         c_nw = rot_z(self.heading(t))
-        o_w, c_wt = self._torso(t, e, phi)
-        p_t, c_tb = self._carry(t, e, phi)
+        e_amp = e if self.amp_var is None else e * (1.0 + self.amp_var(t)[:, 0])
+        o_w, c_wt = self._torso(t, e_amp, phi)
+        p_t, c_tb = self._carry(t, e_amp, phi)
+        if self.sway is not None:  # the standing body sways about the ankles (walker-frame origin)
+            r_sway = exp_so3((1.0 - e)[:, None] * self.sway(t))
+            o_w = _matvec(r_sway, o_w)
+            c_wt = r_sway @ c_wt
         p_rel = _matvec(c_nw, o_w + _matvec(c_wt, p_t))
         return p_rel, c_nw @ c_wt @ c_tb
 
@@ -493,6 +707,8 @@ class WalkMotion:
                 out.append(_Interval(a, b, "high_dynamics", f"{na}->{nb}"))
         for t0, dur, *_ in self.gestures:
             out.append(_Interval(t0, t0 + dur, "high_dynamics", "gesture"))
+        for a, b, r in self.pauses:
+            out.append(_Interval(a + r, b, "quasi_static", "pause"))
         return out
 
     def labels(self, t: np.ndarray) -> np.ndarray:
@@ -641,7 +857,9 @@ class BenchMotion:
         return 0.0, 0.0
 
 
-def build_motion(context: str, duration_s: float, final_static_s: float, rng: np.random.Generator):
+def build_motion(context: str, duration_s: float, final_static_s: float, rng: np.random.Generator,
+                 realism: Realism | None = None, streams: dict | None = None):
+    """The motion of one session; the bench (a board on a table, by design) ignores the motion switches."""
     if context == "bench":
         return BenchMotion(duration_s, final_static_s, rng)
-    return WalkMotion(context, duration_s, final_static_s, rng)
+    return WalkMotion(context, duration_s, final_static_s, rng, realism, streams)

@@ -24,6 +24,7 @@ from . import _earth
 from ._math import continuous_quat, dcm_to_quat
 from .errors import DrawnErrors, SensorErrors, draw_errors
 from .motion import LABELS, build_motion
+from .realism import Realism, log_uniform, signed, uniform
 
 __all__ = ["CONTEXTS", "SimWalk", "simulate_walk", "SIM_VERSION", "truth_kinematics"]
 
@@ -50,7 +51,11 @@ class SimWalk:
     motion truth (static / quasi_static / walking / high_dynamics); ``static_start_s``: start of the
     final quasi-static hand-held period; magnetometer model ``mag_uT = soft @ C_bn @ (m_n + d_n) +
     hard + noise`` with ``mag_earth_n_uT``, ``mag_disturbance_n_uT`` (N, 3, the indoor anomalies),
-    ``mag_hard_iron_uT``, ``mag_soft_iron``.
+    ``mag_hard_iron_uT``, ``mag_soft_iron``. With ``Realism.scale_errors`` the gyro also has
+    cross-axis sensitivity ``gyro_misalignment`` (3, 3, zero diagonal): measured = (I + diag(scale) +
+    misalignment) @ true rate + bias + noise; likewise ``accel_misalignment`` for the accelerometer.
+    ``realism`` is the ``Realism`` the walk was made with; ``pauses_s`` the (start, end) of the
+    standing part of each mid-walk pause.
     """
 
     t_s: np.ndarray
@@ -80,6 +85,10 @@ class SimWalk:
     latitude_deg: float = 45.0
     duration_s: float = 0.0
     sim_version: str = SIM_VERSION
+    gyro_misalignment: np.ndarray = field(default_factory=lambda: np.zeros((3, 3)))
+    accel_misalignment: np.ndarray = field(default_factory=lambda: np.zeros((3, 3)))
+    realism: Realism = field(default_factory=Realism)
+    pauses_s: tuple = ()
 
     def __len__(self) -> int:
         return len(self.t_s)
@@ -90,9 +99,12 @@ class SimWalk:
 
     def meta(self) -> dict[str, object]:
         """Metadata for file headers."""
-        return {"simulator": f"gyrocal.estimator.sim {self.sim_version}", "context": self.context,
-                "seed": self.seed, "rate_hz": self.rate_hz, "duration_s": self.duration_s,
-                "static_start_s": round(self.static_start_s, 6), "latitude_deg": self.latitude_deg}
+        out = {"simulator": f"gyrocal.estimator.sim {self.sim_version}", "context": self.context,
+               "seed": self.seed, "rate_hz": self.rate_hz, "duration_s": self.duration_s,
+               "static_start_s": round(self.static_start_s, 6), "latitude_deg": self.latitude_deg}
+        if self.realism.any:
+            out["realism"] = self.realism.name
+        return out
 
 
 def truth_kinematics(motion, t: np.ndarray, lat0_rad: float) -> dict[str, np.ndarray]:
@@ -207,13 +219,77 @@ def _anomalies(motion, rng, e: SensorErrors, n_draws: int = 64):
     return centres, fields, radii
 
 
+_DIPOLE_CORE_M = 0.15
+
+
+def _dipole_sources(motion, rng, r: Realism):
+    """Dipole field sources beside the path (positions_n, moments_n in uT m^3), each giving a peak
+    field drawn from ``r.mag_source_peak_uT`` at the walker's closest approach."""
+    t0, t1 = motion.walking_span_s()
+    minutes = max(0.0, t1 - t0) / 60.0
+    rate = float(uniform(rng, r.mag_sources_per_min))
+    k = int(rng.poisson(rate * minutes)) if minutes > 0 else 0
+    if k == 0:
+        return np.zeros((0, 3)), np.zeros((0, 3))
+    ta = np.sort(rng.uniform(t0 + 2.0, max(t0 + 2.0, t1 - 2.0), k))
+    kin = truth_kinematics(motion, ta, 0.0)
+    psi = motion.heading(ta)
+    side = rng.choice([-1.0, 1.0], k) * uniform(rng, r.mag_source_offset_m, k)
+    dz = rng.uniform(-0.6, 0.6, k)  # above or below the device (walls, furniture, floor)
+    rel = np.stack([-np.sin(psi) * side, np.cos(psi) * side, dz], axis=-1)
+    centres = kin["pos_n_m"] + rel
+    mh = rng.standard_normal((k, 3))
+    mh /= np.linalg.norm(mh, axis=1, keepdims=True)
+    peak = log_uniform(rng, r.mag_source_peak_uT, k)
+    # scale each moment so that the largest field along the device's whole path is the drawn peak
+    grid = np.arange(0.0, motion.duration_s, 0.02)
+    path = truth_kinematics(motion, grid, 0.0)["pos_n_m"]
+    top = np.array([np.linalg.norm(_dipole_field(path - c0[None], m0[None]), axis=1).max()
+                    for c0, m0 in zip(centres, mh)])
+    moments = mh * (peak / top)[:, None]
+    return centres, moments
+
+
+def _dipole_field(r_m: np.ndarray, moment: np.ndarray) -> np.ndarray:
+    """Field (uT) at offsets ``r_m`` (N, 3) from a dipole of ``moment`` (N, 3 or 3,; uT m^3),
+    softened by a core so that it stays smooth: (3 (m.r) r - m |r|^2) / (|r|^2 + a^2)^(5/2)."""
+    r2 = np.sum(r_m * r_m, axis=-1, keepdims=True)
+    mr = np.sum(r_m * moment, axis=-1, keepdims=True)
+    return (3.0 * mr * r_m - moment * r2) / (r2 + _DIPOLE_CORE_M ** 2) ** 2.5
+
+
+def _realism_errors(d: DrawnErrors, r: Realism, rng: np.random.Generator, rng_acc: np.random.Generator):
+    """Gyro/accel scale, cross-axis, accel bias and noise of ``Realism`` (replacing the drawn ones)."""
+    g_mis = a_mis = np.zeros((3, 3))
+    changes = {}
+    off = ~np.eye(3, dtype=bool)
+    if r.scale_errors:
+        changes["gyro_scale_error"] = signed(rng, r.gyro_scale, 3)
+        g_mis = np.zeros((3, 3))
+        g_mis[off] = signed(rng, r.gyro_cross_axis, 6)
+    if r.accel_errors:
+        changes["accel_bias_m_s2"] = signed(rng_acc, r.accel_bias_m_s2, 3)
+        changes["accel_scale_error"] = signed(rng_acc, r.accel_scale, 3)
+        a_mis = np.zeros((3, 3))
+        a_mis[off] = signed(rng_acc, r.accel_cross_axis, 6)
+        changes["accel_noise_m_s2_sqrt_hz"] = float(uniform(rng_acc, r.accel_noise_ug_sqrt_hz)) * 1e-6 * 9.80665
+    if changes:
+        from dataclasses import replace
+
+        d = replace(d, **changes)
+    return d, g_mis, a_mis
+
+
 def simulate_walk(context: str, duration_s: float, seed: int, *, rate_hz: float = 100.0,
                   final_static_s: float = 20.0, with_mag: bool = True, mag_rate_hz: float = 50.0,
-                  errors: SensorErrors | None = None, latitude_deg: float = 45.0) -> SimWalk:
+                  errors: SensorErrors | None = None, latitude_deg: float = 45.0,
+                  realism: Realism | None = None) -> SimWalk:
     """Simulate one session of ``duration_s`` s (the last ``final_static_s`` s held still in the hand).
 
-    ``context``: one of CONTEXTS. Raises ValueError on bad arguments (unknown context, non-positive
-    duration or rate, a duration too short for the context).
+    ``context``: one of CONTEXTS. ``realism``: the ``Realism`` effects (default ``Realism.legacy()``,
+    the original walks bit for bit; ``Realism.hard()`` for walks as hard as real ones). Raises
+    ValueError on bad arguments (unknown context, non-positive duration or rate, a duration too short
+    for the context).
     """
     if context not in CONTEXTS:
         raise ValueError(f"unknown context {context!r}; expected one of {', '.join(CONTEXTS)}")
@@ -233,15 +309,20 @@ def simulate_walk(context: str, duration_s: float, seed: int, *, rate_hz: float 
     if seed < 0:
         raise ValueError(f"seed must be non-negative, got {seed}")
     e = errors if errors is not None else SensorErrors()
+    realism = realism if realism is not None else Realism()
     ss = np.random.SeedSequence([seed, CONTEXTS.index(context)])
     rng_motion, rng_err, rng_noise, rng_time, rng_mag = (np.random.default_rng(s) for s in ss.spawn(5))
+    streams = realism.streams(ss.spawn(1)[0]) if realism.any else None
 
-    motion = build_motion(context, duration_s, final_static_s, rng_motion)
+    motion = build_motion(context, duration_s, final_static_s, rng_motion, realism, streams)
     t = _sample_times(duration_s, rate_hz, e, rng_time)
     n = len(t)
     lat0 = float(latitude_deg) * np.pi / 180.0
     kin = truth_kinematics(motion, t, lat0)
     d: DrawnErrors = draw_errors(e, rng_err)
+    g_mis = a_mis = None
+    if realism.scale_errors or realism.accel_errors:
+        d, g_mis, a_mis = _realism_errors(d, realism, streams["scale_errors"], streams["accel_errors"])
 
     # temperature and biases
     temp_true = d.temp_start_C + d.temp_rise_C * (1.0 - np.exp(-t / d.temp_tau_s))
@@ -253,20 +334,31 @@ def simulate_walk(context: str, duration_s: float, seed: int, *, rate_hz: float 
     w_true, f_true = kin["omega_ib_b_rad_s"], kin["f_b_m_s2"]
     g_noise = rng_noise.standard_normal((n, 3)) * d.gyro_noise_rad_s_sqrt_hz * np.sqrt(rate_hz)
     a_noise = rng_noise.standard_normal((n, 3)) * d.accel_noise_m_s2_sqrt_hz * np.sqrt(rate_hz)
-    gyro = _quantise((1.0 + d.gyro_scale_error) * w_true + gyro_bias + g_noise, e.gyro_range_rad_s, e.gyro_bits)
-    accel = _quantise((1.0 + d.accel_scale_error) * f_true + accel_bias + a_noise, e.accel_range_m_s2,
-                      e.accel_bits)
+    g_lin = (1.0 + d.gyro_scale_error) * w_true
+    a_lin = (1.0 + d.accel_scale_error) * f_true
+    if g_mis is not None:
+        g_lin = g_lin + w_true @ g_mis.T
+        a_lin = a_lin + f_true @ a_mis.T
+    gyro = _quantise(g_lin + gyro_bias + g_noise, e.gyro_range_rad_s, e.gyro_bits)
+    accel = _quantise(a_lin + accel_bias + a_noise, e.accel_range_m_s2, e.accel_bits)
     temp = temp_true + rng_noise.standard_normal(n) * e.temp_noise_C
 
     c_nb = kin["C_nb"]
     mag = disturbance = None
     centres, fields, radii = _anomalies(motion, rng_mag, e)
+    if realism.mag_disturbances:  # replace the Gaussian anomalies by dipole sources
+        centres, fields, radii = np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0)
+        sources = _dipole_sources(motion, streams["mag_disturbances"], realism)
+    else:
+        sources = (np.zeros((0, 3)), np.zeros((0, 3)))
     m_noise = rng_noise.standard_normal((n, 3)) * d.mag_noise_uT
     if with_mag:
         disturbance = np.zeros((n, 3))
         for c0, f0, r0 in zip(centres, fields, radii):
             dist2 = np.sum((kin["pos_n_m"] - c0) ** 2, axis=1)
             disturbance += np.exp(-0.5 * dist2 / (r0 * r0))[:, None] * f0[None]
+        for c0, m0 in zip(*sources):
+            disturbance += _dipole_field(kin["pos_n_m"] - c0[None], m0[None])
         m_b = np.einsum("nji,nj->ni", c_nb, d.mag_earth_n_uT[None] + disturbance)
         m = np.einsum("ij,nj->ni", d.mag_soft_iron, m_b) + d.mag_hard_iron_uT[None] + m_noise
         if e.mag_lsb_uT:
@@ -286,6 +378,9 @@ def simulate_walk(context: str, duration_s: float, seed: int, *, rate_hz: float 
         rate_hz=float(rate_hz), accel_scale_error=d.accel_scale_error.copy(),
         mag_disturbance_n_uT=disturbance, temp_true_C=temp_true, latitude_deg=float(latitude_deg),
         duration_s=float(duration_s),
+        gyro_misalignment=np.zeros((3, 3)) if g_mis is None else g_mis.copy(),
+        accel_misalignment=np.zeros((3, 3)) if a_mis is None else a_mis.copy(),
+        realism=realism, pauses_s=tuple((a + r, b) for a, b, r in getattr(motion, "pauses", ())),
     )
 
 

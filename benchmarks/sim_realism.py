@@ -1,0 +1,192 @@
+"""How real are the simulated walks? The hard simulator against the real Tyrex walks, per context.
+
+    python -m benchmarks.sim_realism [--seeds N] [--legacy]
+
+For every carrying context that the Tyrex Android walks cover (Texting = hold, Phoning = ear,
+Swinging = dangling, Front/BackPocket = pocket; 4 walks each, pocket 8; LG Nexus 5 at 199 Hz) and
+the same number of simulated walks (``Realism.hard()``, 200 Hz, 120 s), it compares the walk proper
+(real: from 8 s, when the phone has reached its carrying pose, to 3 s before the end; simulated: from
+8 s to the stop) and prints and writes to ``benchmarks/out/sim_realism.md``:
+
+- RMS of the gyro rate per axis about its mean (deg/s; the sorted per-axis values, since a context's
+  axes differ between the real phone's pose and the simulated one);
+- band power (variance) of the rate and of the specific force in 0-0.5, 0.5-3, 3-10 and 10-40 Hz,
+  summed over the axes (deg^2/s^2, (m/s^2)^2);
+- step cadence (Hz) from the autocorrelation of the accelerometer norm;
+- the magnetometer norm and dip spread: 5-95 % range and standard deviation of |m| (uT) and of the
+  dip angle between m and the 1 s mean of the specific force (deg), after removing the hard iron
+  (the phone's own estimate for the real walks, the truth for the simulated ones). The real
+  ``NoDist`` and ``Dist`` walks are listed separately; the simulated walks have the disturbances on.
+- the standing start: per-axis rate std in the first 2 s (the real walks have none: they start
+  walking at the first sample).
+
+Each cell is the median over the walks, with the min-max range in brackets.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+from pathlib import Path
+
+import numpy as np
+
+from benchmarks.inwalk import stride_period_s
+
+__all__ = ["walk_metrics", "real_metrics", "sim_metrics", "realism_table", "main"]
+
+TYREX = Path(__file__).resolve().parent.parent.parent / "shared" / "data" / "real" / "tyrex-attitude-smartphones" / "android"
+OUT = Path(__file__).resolve().parent / "out" / "sim_realism.md"
+BANDS_HZ = ((0.0, 0.5), (0.5, 3.0), (3.0, 10.0), (10.0, 40.0))
+CONTEXTS = ("hold", "ear", "dangling", "pocket")
+DEG = math.pi / 180.0
+SKIP_START_S = 8.0
+
+
+def band_power(x: np.ndarray, rate_hz: float) -> list[float]:
+    """Variance of ``x`` (N, k) in each band of BANDS_HZ, summed over the columns (Hann-windowed
+    periodogram scaled so that all bands together give the variance)."""
+    x = x - x.mean(axis=0)
+    n = len(x)
+    f = np.fft.rfftfreq(n, 1.0 / rate_hz)
+    p = np.abs(np.fft.rfft(x * np.hanning(n)[:, None], axis=0)) ** 2
+    p = p.sum(axis=1)
+    p *= float(np.sum(x * x)) / n / max(float(p.sum()), 1e-300)
+    return [float(p[(f >= a) & (f < b)].sum()) for a, b in BANDS_HZ]
+
+
+def walk_metrics(t_s, gyro_rad_s, accel_m_s2, mag_uT, hard_iron_uT) -> dict[str, object]:
+    """The realism metrics of one walk (arrays on one time base; mag rows NaN without a reading)."""
+    rate = (len(t_s) - 1) / float(t_s[-1] - t_s[0])
+    g = np.degrees(gyro_rad_s)
+    out: dict[str, object] = {
+        "rms_dps": sorted(np.sqrt(np.mean((g - g.mean(axis=0)) ** 2, axis=0)).tolist()),
+        "gyro_bp": band_power(g, rate),
+        "accel_bp": band_power(accel_m_s2, rate),
+        "cadence_hz": 2.0 / stride_period_s(t_s, accel_m_s2),
+    }
+    if mag_uT is not None:
+        rows = ~np.isnan(mag_uT[:, 0])
+        m = mag_uT[rows] - np.asarray(hard_iron_uT)[None]
+        k = max(1, int(round(rate)))
+        kern = np.ones(k) / k
+        a_lp = np.column_stack([np.convolve(accel_m_s2[:, i], kern, "same") for i in range(3)])[rows]
+        mn = np.linalg.norm(m, axis=1)
+        dip = np.degrees(np.arcsin(np.clip(-np.sum(m * a_lp, axis=1) / mn / np.linalg.norm(a_lp, axis=1),
+                                           -1.0, 1.0)))
+        p5, p95 = np.percentile(mn, [5, 95])
+        d5, d95 = np.percentile(dip, [5, 95])
+        out.update(mag_norm_range_uT=float(p95 - p5), mag_norm_std_uT=float(mn.std()),
+                   mag_norm_max_dev_uT=float(np.abs(mn - np.median(mn)).max()),
+                   dip_range_deg=float(d95 - d5), dip_std_deg=float(dip.std()))
+    return out
+
+
+def real_metrics(folder: Path) -> dict[str, object]:
+    from app.io.tyrex import read_tyrex_android
+
+    r = read_tyrex_android(folder)
+    # the walk proper: the first seconds of the Tyrex walks bring the phone from the hand into its
+    # carrying pose (Phoning: 4 s from screen-up to the ear), which the simulated walks do not have
+    sel = (r.t_s >= r.t_s[0] + SKIP_START_S) & (r.t_s <= r.t_s[-1] - 3.0)
+    mag = r.mag_uT[sel] if r.mag_uT is not None else None
+    out = walk_metrics(r.t_s[sel], r.gyro_rad_s[sel], r.accel_m_s2[sel], mag,
+                       r.meta.get("android_hard_iron_uT", np.zeros(3)))
+    n2 = int(2.0 * r.rate_hz)
+    out["start_std_dps"] = sorted(np.degrees(r.gyro_rad_s[:n2].std(axis=0)).tolist())
+    return out
+
+
+def sim_metrics(context: str, seed: int, realism=None, duration_s: float = 120.0) -> dict[str, object]:
+    from estimator.sim import Realism, simulate_walk
+
+    w = simulate_walk(context, duration_s, seed, rate_hz=200.0, final_static_s=10.0,
+                      realism=Realism.hard() if realism is None else realism)
+    # the walk proper: from the end of the start-up ramp to the stop (before the device goes to the hand)
+    sel = (w.t_s >= SKIP_START_S) & (w.t_s < w.static_start_s - 3.0)
+    mag = w.mag_uT[sel] if w.mag_uT is not None else None
+    out = walk_metrics(w.t_s[sel], w.gyro_rad_s[sel], w.accel_m_s2[sel], mag, w.mag_hard_iron_uT)
+    n2 = int(2.0 * w.rate_hz)
+    out["start_std_dps"] = sorted(np.degrees(w.gyro_rad_s[:n2].std(axis=0)).tolist())
+    return out
+
+
+def _real_groups() -> dict[str, dict[str, list[Path]]]:
+    from app.io.tyrex import context_from_name
+
+    groups: dict[str, dict[str, list[Path]]] = {c: {"NoDist": [], "Dist": []} for c in CONTEXTS}
+    for d in sorted(TYREX.iterdir()):
+        c = context_from_name(d.name)
+        if c in groups:
+            groups[c]["Dist" if "_Dist_" in d.name else "NoDist"].append(d)
+    return groups
+
+
+_ROWS = (  # (label, key, index or None, format)
+    ("rate RMS, lowest axis (deg/s)", "rms_dps", 0, "{:.1f}"),
+    ("rate RMS, middle axis (deg/s)", "rms_dps", 1, "{:.1f}"),
+    ("rate RMS, highest axis (deg/s)", "rms_dps", 2, "{:.1f}"),
+    *((f"rate power {a:g}-{b:g} Hz (deg/s)^2", "gyro_bp", i, "{:.0f}") for i, (a, b) in enumerate(BANDS_HZ)),
+    *((f"force power {a:g}-{b:g} Hz (m/s^2)^2", "accel_bp", i, "{:.2f}") for i, (a, b) in enumerate(BANDS_HZ)),
+    ("step cadence (Hz)", "cadence_hz", None, "{:.2f}"),
+    ("start: rate std, lowest axis (deg/s)", "start_std_dps", 0, "{:.2f}"),
+    ("|m| 5-95 % range (uT)", "mag_norm_range_uT", None, "{:.1f}"),
+    ("|m| max deviation (uT)", "mag_norm_max_dev_uT", None, "{:.0f}"),
+    ("dip 5-95 % range (deg)", "dip_range_deg", None, "{:.1f}"),
+)
+
+
+def _cell(ms: list[dict], key: str, idx, fmt: str) -> str:
+    vals = [m[key] if idx is None else m[key][idx] for m in ms if key in m]
+    if not vals:
+        return "-"
+    v = np.asarray(vals, float)
+    return f"{fmt.format(np.median(v))} [{fmt.format(v.min())}-{fmt.format(v.max())}]"
+
+
+def realism_table(seeds_per_context: int | None = None, realism=None) -> tuple[str, dict]:
+    """The markdown table and the raw metrics ``{context: {"real": [...], "real_dist": [...], "sim": [...]}}``."""
+    groups = _real_groups()
+    raw: dict[str, dict[str, list[dict]]] = {}
+    for c in CONTEXTS:
+        real = [real_metrics(d) for d in groups[c]["NoDist"]]
+        dist = [real_metrics(d) for d in groups[c]["Dist"]]
+        n = seeds_per_context or (len(real) + len(dist))
+        sim = [sim_metrics(c, s, realism) for s in range(1, n + 1)]
+        raw[c] = {"real": real, "real_dist": dist, "sim": sim}
+    lines = []
+    for c in CONTEXTS:
+        r = raw[c]
+        lines.append(f"\n### {c} (real NoDist {len(r['real'])} walks, real Dist {len(r['real_dist'])}, "
+                     f"simulated {len(r['sim'])})\n")
+        lines.append("| metric | real NoDist | real Dist | simulated |")
+        lines.append("|---|---|---|---|")
+        for label, key, idx, fmt in _ROWS:
+            lines.append(f"| {label} | {_cell(r['real'], key, idx, fmt)} | {_cell(r['real_dist'], key, idx, fmt)} "
+                         f"| {_cell(r['sim'], key, idx, fmt)} |")
+    return "\n".join(lines) + "\n", raw
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m benchmarks.sim_realism", description=__doc__.splitlines()[0])
+    ap.add_argument("--seeds", type=int, default=None, help="simulated walks per context (default: as many as real)")
+    ap.add_argument("--legacy", action="store_true", help="compare the legacy simulator instead of the hard one")
+    ap.add_argument("-o", "--out", default=str(OUT), help=f"markdown file to write (default {OUT})")
+    args = ap.parse_args(argv)
+    from estimator.sim import Realism
+
+    realism = Realism.legacy() if args.legacy else Realism.hard()
+    table, _ = realism_table(args.seeds, realism)
+    head = (f"# Simulated ({'legacy' if args.legacy else 'hard'}) vs real Tyrex walks\n\n"
+            "Median over the walks [min-max]. Generated by `python -m benchmarks.sim_realism`.\n")
+    text = head + table
+    print(text)
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(text, encoding="utf-8")
+    print(f"wrote {out}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
