@@ -1,4 +1,9 @@
-"""Emulated Nintendo Switch Pro Controller on USB (devices.md 13.4).
+"""Emulated Nintendo Switch Pro Controller on USB or Bluetooth (devices.md 13.4).
+
+Bluetooth (``bus="bt"``): no 0x80 USB commands (they are not answered) and none needed: the pad
+answers subcommands and, once in mode 0x30, streams reports of 49 bytes (SDL
+k_unSwitchBluetoothPacketLength) with the same layout as on USB; arrivals are not quantised by USB
+polls.
 
 Behaviour modelled: no input reports until the USB handshake (0x80 0x02 / 0x03 / 0x02 answered by
 0x81 echoes, then 0x80 0x04 "force USB HID"); output report 0x01 carries a subcommand that is answered
@@ -48,8 +53,14 @@ class EmulatedSwitchPro(FakeHidDevice):
 
     def __init__(self, feed: SensorFeed, clock: Clock | None = None, *, answer: bool = True,
                  factory_cal: tuple[int, ...] = SWITCH_FACTORY_CAL, user_cal: tuple[int, ...] | None = None,
-                 timer_start: int = 0xF0, report_interval_s: float = 0.015, usb_poll_s: float = 0.008,
-                 timer_tick_s: float = 0.004) -> None:
+                 timer_start: int = 0xF0, report_interval_s: float = 0.015, usb_poll_s: float | None = None,
+                 timer_tick_s: float = 0.004, bus: str = "usb") -> None:
+        if bus not in ("usb", "bt"):
+            raise ValueError(f"Switch emulator: bus must be 'usb' or 'bt', not {bus!r}")
+        self.bus = bus
+        self.report_len = 49 if bus == "bt" else 64
+        if usb_poll_s is None:
+            usb_poll_s = 0.0 if bus == "bt" else 0.008
         self.report_period_s = report_interval_s
         self.sample_period_s = report_interval_s / 3.0
         self.usb_poll_s = usb_poll_s
@@ -73,7 +84,12 @@ class EmulatedSwitchPro(FakeHidDevice):
         self._gyro_lsb_per_dps_2000 = [(c[9 + k] - c[6 + k]) / 936.0 for k in range(3)]
 
     def streaming(self) -> bool:
-        return self.answer and self.usb_forced
+        return self.answer and (self.usb_forced or self.bus == "bt")
+
+    def enumerate_entry(self) -> dict:
+        e = super().enumerate_entry()
+        e["bus_type"] = 2 if self.bus == "bt" else 1  # hidapi HID_API_BUS_BLUETOOTH / _USB
+        return e
 
     def timer(self, t_dev_s: float) -> int:
         return (self.timer_start + int(t_dev_s / self.timer_tick_s)) & 0xFF
@@ -84,7 +100,7 @@ class EmulatedSwitchPro(FakeHidDevice):
         return math.ceil(k * self.report_period_s / self.usb_poll_s - 1e-9) * self.usb_poll_s
 
     def _header(self, rid: int, t_dev_s: float) -> bytearray:
-        rep = bytearray(64)
+        rep = bytearray(self.report_len)
         rep[0] = rid
         rep[1] = self.timer(t_dev_s)
         rep[2] = 0x91  # battery full, USB powered
@@ -123,6 +139,8 @@ class EmulatedSwitchPro(FakeHidDevice):
     def handle_output(self, data: bytes) -> None:
         if not data:
             return
+        if data[0] == 0x80 and self.bus == "bt":
+            return  # USB-only commands: a Bluetooth pad does not know them
         if data[0] == 0x80 and len(data) > 1:
             cmd = data[1]
             if cmd == 0x04:

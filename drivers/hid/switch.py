@@ -55,6 +55,7 @@ SAMPLE_PERIOD_S = DEFAULT_REPORT_PERIOD_S / SAMPLES_PER_REPORT  # nominal; the d
 # and it improves as 1/N (the whole run is the average).
 MIN_REPORTS_FOR_PERIOD = 20
 REPORT_LEN = 64  # USB input/output reports are padded to 64 bytes (SDL k_unSwitchUSBPacketLength)
+BT_REPORT_LEN = 49  # over Bluetooth they are 49 bytes (SDL k_unSwitchBluetoothPacketLength)
 
 FACTORY_IMU_CAL_ADDR = 0x6020
 USER_IMU_CAL_MAGIC_ADDR = 0x8026
@@ -261,10 +262,13 @@ class SwitchReportDecoder:
 
 
 class SwitchProtocol:
-    """The USB init handshake and subcommand/SPI-read protocol over a :class:`HidTransport`."""
+    """The USB init handshake and subcommand/SPI-read protocol over a :class:`HidTransport`
+    (over Bluetooth the same subcommands, 49-byte output reports and no 0x80 commands)."""
 
-    def __init__(self, transport, *, clock, timeout_s: float = 0.5, retries: int = 3) -> None:
+    def __init__(self, transport, *, clock, timeout_s: float = 0.5, retries: int = 3,
+                 report_len: int = REPORT_LEN) -> None:
         self.t = transport
+        self.report_len = report_len
         self.clock = clock
         self.timeout_s = timeout_s
         self.retries = retries
@@ -276,13 +280,13 @@ class SwitchProtocol:
             left = deadline - self.clock.now_s()
             if left <= 0:
                 return b""
-            rep = self.t.read(REPORT_LEN, left)
+            rep = self.t.read(REPORT_LEN, left)  # 64 >= the 49 bytes of Bluetooth reports
             if rep and match(rep):
                 return rep
 
     def usb_command(self, cmd: int, *, reply: bool = True) -> None:
         for _ in range(self.retries):
-            self.t.write(bytes([0x80, cmd]) + bytes(REPORT_LEN - 2))
+            self.t.write(bytes([0x80, cmd]) + bytes(self.report_len - 2))
             if not reply:
                 return
             if self._await(lambda r: r[0] == 0x81 and len(r) > 1 and r[1] == cmd, f"USB 0x80 {cmd:02X}"):
@@ -295,7 +299,7 @@ class SwitchProtocol:
         for _ in range(self.retries):
             pkt = bytes([0x01, self._counter]) + NEUTRAL_RUMBLE + bytes([sub_id]) + args
             self._counter = (self._counter + 1) & 0x0F
-            self.t.write(pkt + bytes(REPORT_LEN - len(pkt)))
+            self.t.write(pkt + bytes(self.report_len - len(pkt)))
             rep = self._await(lambda r: r[0] == 0x21 and len(r) >= 15 and r[14] == sub_id,
                               f"subcommand 0x{sub_id:02X}")
             if rep:

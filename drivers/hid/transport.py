@@ -35,21 +35,29 @@ class HidTransport(Protocol):
     def close(self) -> None: ...
 
 
-def import_hid() -> Any:
-    """The ``hid`` module of the ``hidapi`` package, or BackendUnavailableError."""
+def import_hid(backend: str = "hid") -> Any:
+    """A backend module of the ``hidapi`` package, or BackendUnavailableError: ``hid`` (in the Linux
+    wheels the libusb backend: USB devices only) or ``hidraw`` (Linux hidraw: USB and Bluetooth)."""
+    if backend not in ("hid", "hidraw"):
+        raise ValueError(f"unknown hidapi backend {backend!r}")
     try:
-        import hid  # noqa: PLC0415  (optional backend, imported when a pad is opened)
+        if backend == "hidraw":
+            import hidraw as mod  # noqa: PLC0415  (optional backend, imported when a pad is opened)
+        else:
+            import hid as mod  # noqa: PLC0415
     except ImportError as err:
         raise BackendUnavailableError(
-            f"hid: the hidapi package cannot be imported ({err}); install 'hidapi'") from err
-    if not hasattr(hid, "device"):
+            f"hid: the hidapi package's '{backend}' module cannot be imported ({err}); install 'hidapi'"
+            + (" (the hidraw backend, needed for Bluetooth, exists on Linux only)" if backend == "hidraw" else "")
+        ) from err
+    if not hasattr(mod, "device"):
         raise BackendUnavailableError(
-            "hid: the imported 'hid' module is not cython-hidapi (PyPI 'hidapi'); uninstall PyPI 'hid'")
-    return hid
+            f"hid: the imported '{backend}' module is not cython-hidapi (PyPI 'hidapi'); uninstall PyPI 'hid'")
+    return mod
 
 
-def enumerate_hid(vendor_id: int = 0, product_id: int = 0) -> list[dict]:
-    return list(import_hid().enumerate(vendor_id, product_id))
+def enumerate_hid(vendor_id: int = 0, product_id: int = 0, *, backend: str = "hid") -> list[dict]:
+    return list(import_hid(backend).enumerate(vendor_id, product_id))
 
 
 class HidapiTransport:
