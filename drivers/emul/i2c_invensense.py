@@ -25,7 +25,12 @@ C_SB_IMU = np.eye(3)  # chip axes = board axes
 
 
 class Mpu6050Emulator(RegisterDevice):
-    """MPU-6050 (devices.md 1.1-1.4): WHO_AM_I 0x68, 1024-byte FIFO, T = raw/340 + 36.53."""
+    """MPU-6050 (devices.md 1.1-1.4): WHO_AM_I 0x68, 1024-byte FIFO, T = raw/340 + 36.53.
+
+    FIFO overflow as the chip does it: the FIFO keeps its newest 1024 bytes, the oldest are lost byte
+    by byte (1024 is not a multiple of the 14-byte frame, so the content no longer starts on a frame),
+    FIFO_COUNT stays at 1024 and INT_STATUS.FIFO_OFLOW (0x10) is set until INT_STATUS is read
+    (RM-MPU-6000A FIFO_R_W / INT_STATUS, DS; Linux inv_mpu_ring.c resets on it)."""
 
     name = "mpu6050"
     WHOAMI = 0x68
@@ -112,7 +117,9 @@ class Mpu6050Emulator(RegisterDevice):
 
 
 class Mpu9250Emulator(Mpu6050Emulator):
-    """MPU-9250 accel/gyro die (WHO_AM_I 0x71, 512-byte FIFO, T = raw/333.87 + 21, ACCEL_CONFIG_2).
+    """MPU-9250 accel/gyro die (WHO_AM_I 0x71, 512-byte FIFO, T = raw/333.87 + 21, ACCEL_CONFIG_2,
+    CONFIG.FIFO_MODE bit 6: 1 = a full FIFO takes no more data, 0 = it overwrites its oldest bytes as
+    the MPU-6050 does (RM-MPU-9250A CONFIG register, DS)).
 
     Its AK8963 is a separate register device at 0x0C that answers only in bypass mode.
     """
@@ -121,6 +128,10 @@ class Mpu9250Emulator(Mpu6050Emulator):
     WHOAMI = 0x71
     FIFO_SIZE = 512
     TEMP_LSB_PER_C, TEMP_OFFSET_LSB, TEMP_BASE_C = 333.87, 0.0, 21.0
+
+    def produce(self, t_s: float, value: FeedValue) -> None:
+        self.fifo.overwrite = not self.regs[0x1A] & 0x40  # CONFIG.FIFO_MODE
+        super().produce(t_s, value)
 
     def sample_period_s(self) -> float | None:
         if self.regs[0x6B] & 0x40:

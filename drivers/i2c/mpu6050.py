@@ -3,8 +3,14 @@
 Register map, scales and init order from Linux ``drivers/iio/imu/inv_mpu6050`` (inv_mpu_iio.h,
 inv_mpu_core.c, inv_mpu_ring.c) as summarised in ``shared/docs/devices.md`` section 1. Chip variants are
 data (``MpuVariant``), not subclasses. The FIFO carries accel (6), temp (2), gyro (6) = 14 bytes per
-frame, big-endian, in register order. Overflow (INT_STATUS.FIFO_OFLOW, or a count within one frame of
-full) loses the frame alignment, so the FIFO is reset, as the kernel does.
+frame, big-endian, in register order. Overflow loses the frame alignment (the chip drops its oldest
+bytes, devices.md 1.4), so the FIFO is reset, as the kernel does: on INT_STATUS.FIFO_OFLOW, and as soon
+as no more than 3 frames of room are left, because more frames land between the FIFO_COUNT read and
+the data read (Linux inv_mpu_ring.c ``inv_mpu6050_read_fifo``: "Reset if there is only 3 data set
+free remaining to mitigate possible delay between reading fifo count and fifo data",
+``fifo_count >= st->hw->fifo_size - 3 * bytes_per_datum``). A count that is not a multiple of 14 is a
+frame being written: the whole frames are read and the partial one waits (same function,
+``nb = fifo_count / bytes_per_datum``).
 """
 
 from __future__ import annotations
@@ -42,6 +48,7 @@ DLPF_6050 = {1: 188.0, 2: 98.0, 3: 42.0, 4: 20.0, 5: 10.0, 6: 5.0}
 DLPF_6500 = {1: 184.0, 2: 92.0, 3: 41.0, 4: 20.0, 5: 10.0, 6: 5.0}
 INTERNAL_RATE_HZ = 1000.0
 FRAME_BYTES = 14
+FIFO_MARGIN_FRAMES = 3  # inv_mpu_ring.c inv_mpu6050_read_fifo
 
 
 @dataclass(frozen=True)
@@ -139,7 +146,7 @@ class MpuImu:
         assert s is not None, "configure() first"
         status = tr.read_u8(REG["INT_STATUS"])
         count = int.from_bytes(tr.read_regs(REG["FIFO_COUNTH"], 2), "big")
-        if status & INT_FIFO_OFLOW or count >= self.fifo_size - FRAME_BYTES + 1:
+        if status & INT_FIFO_OFLOW or count >= self.fifo_size - FIFO_MARGIN_FRAMES * FRAME_BYTES:
             self.reset_fifo(tr)
             return ImuBatch.empty(), True
         data = read_fifo_burst(tr, REG["FIFO_R_W"], count // FRAME_BYTES, FRAME_BYTES, self.max_burst_frames)
