@@ -215,3 +215,56 @@ def test_all_zero_calibration_is_retried_then_nominal(blank, expect_nominal):
         assert extra["calibration_reads"] == 5 and "all zeros 5 times" in extra["calibration"]
     else:
         assert extra["calibration"] == "factory" and extra["calibration_reads"] == blank + 1
+
+
+# -- fuzz: Bluetooth reports -------------------------------------------------------------------------
+
+def bt_reports(name, n):
+    from drivers.emul.hid_playstation import EmulatedPlayStationPad
+
+    pad = EmulatedPlayStationPad(name, const_feed((0.1, -0.2, 0.3), (0, G0, 0)), VirtualClock(), bus="bt")
+    pad.full_reports = True
+    return [pad.make_input_report(k, k * 0.004) for k in range(1, n + 1)]
+
+
+@pytest.mark.parametrize("name", PS_PADS)
+def test_bluetooth_parser_fuzz(name):
+    """150k valid, bit-flipped (1-3 bits), random, wrong-ID, truncated and duplicated 0x11/0x31
+    reports: CRC-32 catches every corrupted payload (all errors of <= 3 bits), nothing escapes."""
+    rng = np.random.default_rng(7 if name == "ds4" else 8)
+    base = np.frombuffer(b"".join(bt_reports(name, 2000)), dtype=np.uint8).reshape(-1, 78)
+    model = ps.DS4 if name == "ds4" else ps.DUALSENSE
+    stats = LinkStats()
+    dec = ps.PsReportDecoder(model, ps.default_ps_calibration("fuzz"), stats, bluetooth=True)
+    n = 150_000
+    orig = base[rng.integers(0, len(base), n)]
+    rows = orig.copy()
+    kind = rng.integers(0, 6, n)
+    idx = np.flatnonzero(kind == 1)
+    flips = rng.integers(1, 4, idx.size)
+    for j in range(3):
+        sel = idx[flips > j]
+        rows[sel, rng.integers(1, 78, sel.size)] ^= (1 << rng.integers(0, 8, sel.size)).astype(np.uint8)
+    idx = np.flatnonzero(kind == 2)
+    rows[idx, 1:] = rng.integers(0, 256, (idx.size, 77), dtype=np.uint8)
+    idx = np.flatnonzero(kind == 3)  # other IDs, including the other pad's Bluetooth report
+    rows[idx, 0] = rng.choice([0x00, 0x02, 0x05, 0x12, 0x21, 0x30, 0x32, 0x11 ^ 0x31 ^ int(base[0, 0])], idx.size)
+    changed = np.any(rows != orig, axis=1) & ((kind == 1) | (kind == 2))
+    fed = host_s = 0
+    last_t = -np.inf
+    blob = rows.tobytes()
+    for i in range(n):
+        rep = blob[i * 78:(i + 1) * 78]
+        if kind[i] == 4:
+            rep = rep[:rng.integers(11, 78)]
+        for r in ([rep, rep] if kind[i] == 5 else [rep]):
+            fed += 1
+            host_s += 0.004
+            s = dec.decode(r, host_s)
+            if s is not None:
+                assert not changed[i], "a corrupted report passed the CRC"
+                assert s.t_s > last_t
+                last_t = s.t_s
+    assert stats.crc_errors == int(changed.sum()) >= 0.3 * n  # every changed payload, nothing else
+    assert stats.frames_ok + stats.framing_errors + stats.crc_errors == fed
+    assert stats.frames_ok > 0.3 * n and stats.samples == stats.frames_ok
