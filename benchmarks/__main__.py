@@ -202,7 +202,7 @@ def decoder_table() -> None:
     print("\nDecoders (samples/s, target >= 50000)")
     md("**Decoders** (samples/s, target >= 50000): " )
     dec = []
-    for mod in ("drivers.i2c.bench", "drivers.hid.bench", "drivers.serial.bench", "firmware_bridge.bench"):
+    for mod in ("drivers.i2c.bench", "drivers.hid.bench", "drivers.serial.bench", "drivers.serial.bridge_bench"):
         try:
             m = importlib.import_module(mod)
         except ImportError as err:
@@ -215,8 +215,9 @@ def decoder_table() -> None:
         items = res.items() if isinstance(res, dict) else [(mod, res)]
         for k, v in items:
             if isinstance(v, (int, float)):
-                print(f"  {mod.split('.')[1]:16s} {k:22s} {v:12.0f}")
-                if mod == "firmware_bridge.bench":
+                label = "bridge" if mod == "drivers.serial.bridge_bench" else mod.split(".")[1]
+                print(f"  {label:16s} {k:22s} {v:12.0f}")
+                if mod == "drivers.serial.bridge_bench":
                     if k == "decode_and_scale_samples_per_s":
                         dec.append(f"bridge {v / 1000:.0f}k")
                 else:

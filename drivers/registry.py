@@ -38,7 +38,7 @@ EMULATORS: dict[str, str] = {
     "dualsense": "drivers.emul.hid_emulators:open_emulated_hid",
     "switch-pro": "drivers.emul.hid_emulators:open_emulated_hid",
     "witmotion": "drivers.emul.serial_emulators:open_emulated_serial",
-    "bridge": "firmware_bridge.virtual_board:open_virtual_board_source",
+    "bridge": "drivers.emul.serial_virtual_board:open_virtual_board_source",
 }
 
 

@@ -258,7 +258,7 @@ def test_fuzz_a_million_random_and_mutated_frames():
 
 
 def test_bench_decoder_reports_consistent_figures():
-    from firmware_bridge.bench import bench_decoder
+    from drivers.serial.bridge_bench import bench_decoder
 
     r = bench_decoder(n_frames=200)
     assert r["samples"] == 1600 and r["decode_samples_per_s"] > 0

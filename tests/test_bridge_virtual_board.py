@@ -17,7 +17,7 @@ from drivers.feed import ArrayFeed
 from drivers.registry import open_source
 from drivers.serial.bridge import BridgeSource
 from firmware_bridge.codec import axis_code
-from firmware_bridge.virtual_board import VirtualBoard, open_virtual_board_source
+from drivers.emul.serial_virtual_board import VirtualBoard, open_virtual_board_source
 
 GYRO_LSB = math.radians(1 / 16.4)  # rad/s per count at +-2000 dps (firmware default)
 ACCEL_LSB = 9.80665 / 4096  # m/s^2 per count at +-8 g

@@ -5,7 +5,8 @@ counts, the function-local (lazy) ones too.
   estimates CSV) above, the commands (``app.commands``) on top;
 - no command module imports another (what they share is in ``app.commands.args`` / ``.inputs``);
 - nothing below the commands imports them;
-- ``firmware_bridge`` (the protocol and the C firmware) imports nothing of ours.
+- ``firmware_bridge`` (the protocol and the C firmware) imports nothing of ours, and the device
+  registry's backends (named by strings) are all in ``drivers``.
 """
 
 from __future__ import annotations
@@ -138,3 +139,16 @@ def test_only_the_cli_imports_the_commands(graph):
     bad = {m: sorted(d for d in deps if d.startswith("app.commands"))
            for m, deps in graph.items() if not m.startswith("app.commands") and m != "app.cli"}
     assert {m: d for m, d in bad.items() if d} == {}
+def test_firmware_bridge_imports_nothing_of_ours(graph):
+    bad = {m: sorted(d for d in deps if not d.startswith("firmware_bridge"))
+           for m, deps in graph.items() if m.startswith("firmware_bridge")}
+    assert {m: d for m, d in bad.items() if d} == {}
+
+
+def test_the_registry_opens_only_drivers():
+    # backends are imported by name (strings), which the graph above cannot see
+    from drivers.registry import BACKENDS, EMULATORS
+
+    specs = {**BACKENDS, **{f"emu:{k}": v for k, v in EMULATORS.items()}}
+    assert {k: v for k, v in specs.items() if not v.startswith("drivers.")} == {}
+    assert EMULATORS["bridge"].startswith("drivers.emul.")

@@ -1,9 +1,9 @@
 """The virtual dev board behind ``emu:bridge``: the C firmware, built for the host, on a pty.
 
-``c/host/virtual_board.c`` runs the unmodified firmware core (``bridge_app`` + ``bridge_mpu6050``)
-against a register-level MPU-6050 model and writes bridge frames into a pseudo-terminal master; host
-commands come back through it. This module builds that program on first use (``make`` into
-``c/build/``), feeds it a ``drivers.feed.SensorFeed`` over pipes (the board asks for the physical
+``firmware_bridge/c/host/virtual_board.c`` runs the unmodified firmware core (``bridge_app`` +
+``bridge_mpu6050``) against a register-level MPU-6050 model and writes bridge frames into a
+pseudo-terminal master; host commands come back through it. This module builds that program on
+first use (``make`` into ``firmware_bridge/c/build/``), feeds it a ``drivers.feed.SensorFeed`` over pipes (the board asks for the physical
 signals at each chip sample instant; see the C file's header for the pipe records) and paces it in
 real time with an injectable clock, or as fast as the host reads.
 
@@ -24,14 +24,16 @@ import tty
 from pathlib import Path
 from typing import Any
 
-from drivers.clock import Clock, SystemClock
-from drivers.errors import BackendUnavailableError, DeviceError
-from drivers.feed import SensorFeed
-from drivers.serial.bridge import BridgeSource
+import firmware_bridge
+
+from ..clock import Clock, SystemClock
+from ..errors import BackendUnavailableError, DeviceError
+from ..feed import SensorFeed
+from ..serial.bridge import BridgeSource
 
 __all__ = ["VirtualBoard", "VirtualBoardSource", "open_virtual_board_source", "build_host_firmware"]
 
-C_DIR = Path(__file__).with_name("c")
+C_DIR = Path(firmware_bridge.__file__).resolve().with_name("c")  # the firmware sources, built for the host
 BUILD_DIR = C_DIR / "build"
 BOARD_EXE = BUILD_DIR / "virtual_board"
 _REQUEST = struct.Struct("<QII")  # first sample time (us since boot), period (us), count

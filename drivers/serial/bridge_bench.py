@@ -1,4 +1,4 @@
-"""Benchmarks of the bridge decode path (``python -m firmware_bridge.bench``; hooked into make bench).
+"""Benchmarks of the bridge decode path (``python -m drivers.serial.bridge_bench``; hooked into make bench).
 
 ``bench_decoder``: bytes -> frames (COBS, CRC, seq/time tracking) and frames -> ImuSample (scales,
 axis map), on a realistic stream (8 samples per frame with temperature, noisy counts).
@@ -11,7 +11,9 @@ import math
 import random
 import time
 
-from .codec import FrameDecoder, Hello, HelloFlags, ImuBatch, encode_message
+from firmware_bridge.codec import FrameDecoder, Hello, HelloFlags, ImuBatch, encode_message
+
+from .bridge import scale_batch
 
 __all__ = ["bench_decoder", "bench_virtual_board", "main"]
 
@@ -29,8 +31,6 @@ def _stream(n_frames: int, spf: int = 8) -> bytes:
 
 def bench_decoder(n_frames: int = 20_000, spf: int = 8) -> dict:
     """Decode throughput in samples/s (target >= 50 000). Returns and prints the figures."""
-    from drivers.serial.bridge import scale_batch
-
     data = _stream(n_frames, spf)
     hello = Hello((1, 0, 0), HelloFlags.HAS_TEMP, "MPU-6050", "bench", 0x68, spf, 2000, 8, 0, 200.0,
                   math.radians(1 / 16.4), 9.80665 / 4096, 0.0, 1 / 340, 36.53)
@@ -64,9 +64,8 @@ def bench_virtual_board(duration_s: float = 2.0) -> dict:
     """Unpaced virtual board -> pty -> BridgeSource, samples/s through the whole serial path."""
     import numpy as np
 
-    from drivers.feed import ArrayFeed
-
-    from .virtual_board import open_virtual_board_source
+    from ..emul.serial_virtual_board import open_virtual_board_source
+    from ..feed import ArrayFeed
 
     t = np.arange(0.0, 10.0, 0.01)
     feed = ArrayFeed(t, np.tile([0.1, 0.2, 0.3], (len(t), 1)), np.tile([0, 0, 9.81], (len(t), 1)))
