@@ -164,6 +164,7 @@ class ViewModel:
         self._hbase = 0     # session index of row 0 (in kept rows)
         self._hstride = 1   # keep one state in _hstride
         self._hskip = 0
+        self._htail: tuple | None = None
         self.first_t_s = math.nan  # device time of the first state (since start or clear)
         self.last_used_t: dict[str, float] = {}  # constraint -> device time it was last used
         self._link: collections.deque = collections.deque(maxlen=64)  # (host s, samples, dropped + CRC)
@@ -179,6 +180,7 @@ class ViewModel:
             self.n_states = 0
             self._hn = self._hbase = self._hskip = 0
             self._hstride = 1
+            self._htail = None
             self.first_t_s = math.nan
             self.last_used_t.clear()
             self.last_record.clear()
@@ -232,10 +234,12 @@ class ViewModel:
             for r in s.records:
                 self.last_record[r.constraint] = r
                 self.counts.setdefault(r.constraint, [0, 0])[0 if r.accepted else 1] += 1
+            row = (s.t_s, *s.gyro_bias_rad_s, *s.gyro_bias_sigma_rad_s)
+            self._htail = row  # the newest state is always plotted, kept in the ring or not
             self._hskip += 1
             if self._hskip >= self._hstride:
                 self._hskip = 0
-                self._append_history((s.t_s, *s.gyro_bias_rad_s, *s.gyro_bias_sigma_rad_s))
+                self._append_history(row)
             mask = 0
             for c in self.active:
                 mask |= CONSTRAINT_BIT.get(c, 0)
@@ -265,9 +269,11 @@ class ViewModel:
             idx = np.arange(first, n, k)
             if idx.size == 0 or idx[-1] != n - 1:
                 idx = np.append(idx, n - 1)
-            if idx.size > self.max_points:
-                idx = idx[idx.size - self.max_points:]
-            return h[idx].copy()
+            rows = h[idx]
+            tail = self._htail
+            if tail is not None and tail[0] > rows[-1, 0]:
+                rows = np.vstack([rows, tail])
+            return rows[-self.max_points:].copy()
 
     def plot_arrays(self, inject_dps=(0.0, 0.0, 0.0), window_s: float | None = None) -> tuple[np.ndarray, ...]:
         """(t, bx, by, bz, bx-s, bx+s, by-s, by+s, bz-s, bz+s) in s and deg/s (injected part

@@ -12,7 +12,8 @@ import numpy as np
 import pytest
 
 from app.pipeline import Pipeline, open_device
-from app.view import TIMELINE_ROWS, BenchView, ReferenceMarker, ViewModel, q_viser_from_q_nb
+from app.view import (FULL_VIEW_S, TIMELINE_ROWS, ZOOM_MIN_SPAN_DPS, BenchView, ReferenceMarker, ViewModel,
+                      bias_plot_range, hold_range, q_viser_from_q_nb)
 from estimator.rotation import quat_from_rotvec, quat_to_dcm
 from estimator.types import CONSTRAINTS, CalibrationState, UpdateRecord
 
@@ -30,11 +31,13 @@ def test_ned_to_viser_mapping():
 
 
 def fake_state(t, bias=(0.01, -0.02, 0.005), sigma=(0.003, 0.003, 0.004), active=("accel_tight",),
-               accepted=True, motion="walking", pos=(0.0, 0.0, 0.0)):
-    rec = UpdateRecord(t, active[0], (0.1,), (0.2,), 0.05, 1, (0.01,), accepted, "ok" if accepted else "gate: NIS 40 > 16")
-    return CalibrationState(t, bias, sigma, (0.0, 0.0, 0.0), (0.01,) * 3, (0.0,) * 3, (1.0, 0.0, 0.0, 0.0),
-                            pos, (0.0,) * 3, motion, active, (False, False, False),
-                            (np.nan,) * 3, False, None, 1.1, (rec,))
+               accepted=True, motion="walking", pos=(0.0, 0.0, 0.0), published=(False, False, False),
+               q_nb=(1.0, 0.0, 0.0, 0.0)):
+    recs = () if not active else (
+        UpdateRecord(t, active[0], (0.1,), (0.2,), 0.05, 1, (0.01,), accepted, "ok" if accepted else "gate: NIS 40 > 16"),)
+    return CalibrationState(t, bias, sigma, (0.0, 0.0, 0.0), (0.01,) * 3, (0.0,) * 3, q_nb,
+                            pos, (0.0,) * 3, motion, active, published,
+                            (np.nan,) * 3, False, None, 1.1, recs)
 
 
 def test_timeline_strip_bins_constraints_and_motion():
@@ -119,6 +122,121 @@ def test_view_model_bounded_history_and_constraint_table():
     assert rows["mag"]["n_accepted"] + rows["mag"]["n_rejected"] == 1000
     md = m.constraint_markdown()
     assert "rejected: gate" in md or "accepted" in md
+
+
+def test_bias_history_window_thinning_and_ring():
+    D = np.radians(1.0)
+    m = ViewModel(history_s=600.0, max_points=100, window_s=60.0, history_rows=4000)
+    for k in range(12000):  # 20 min at 10 Hz: the 4000-row ring trims to 10 min, then thins
+        m.push(fake_state(k * 0.1, bias=(0.5 * D, 0.0, 0.0)))
+    a = m.plot_arrays()
+    t = a[0]
+    assert 0 < t.size <= 100 and t[-1] == pytest.approx(1199.9) and t[-1] - t[0] <= 60.0 and t[0] > 1139.0
+    assert np.all(np.diff(t) > 0) and np.allclose(a[1], 0.5)
+    m.push(fake_state(1200.0, bias=(0.5 * D, 0.0, 0.0)))
+    t2 = m.plot_arrays()[0]  # the points are anchored in the session: one push moves none of them
+    assert t2[-1] == 1200.0 and len(set(np.round(t, 6)) & set(np.round(t2, 6))) >= t.size - 3
+    m.set_window(600.0)
+    t = m.plot_arrays()[0]
+    assert t.size <= 100 and 590.0 <= t[-1] - t[0] <= 600.0  # the last 10 min are still held
+    m.set_window(3600.0)
+    assert m.window_s == 600.0
+
+
+def _band(t, centre, sigma):
+    out = [t] + [np.full(t.shape, c) for c in centre]
+    for c, s in zip(centre, sigma):
+        out += [np.full(t.shape, c - s), np.full(t.shape, c + s)]
+    return tuple(out)
+
+
+def test_bias_plot_zooms_after_the_first_seconds():
+    t = np.arange(0.0, 60.0, 0.1)
+    sig = np.where(t < 3.0, 5.0, 0.03)  # the first seconds' wide band, then converged
+    arr = list(_band(t, (0.55, -0.5, -0.4), (0.0, 0.0, 0.0)))
+    for i in range(3):
+        arr[4 + 2 * i], arr[5 + 2 * i] = arr[1 + i] - sig, arr[1 + i] + sig
+    arr = tuple(arr)
+    early = tuple(a[t < FULL_VIEW_S - 1.0] for a in arr)
+    lo, hi = bias_plot_range(early, first_t_s=0.0)
+    assert lo <= -5.4 and hi >= 5.5  # full view: the whole band
+    lo, hi = bias_plot_range(arr, first_t_s=0.0)
+    assert -0.6 <= lo < -0.5 and 0.55 < hi <= 0.65  # around the estimates, bands of 0.03
+    # error vs reference: around zero, where 0.05 deg/s is at least a fifth of the height
+    err = _band(t, (0.02, -0.01, 0.03), (0.03, 0.03, 0.04))
+    lo, hi = bias_plot_range(err, (0.0,), first_t_s=0.0)
+    assert lo <= -0.04 and hi >= 0.07 and hi - lo == pytest.approx(ZOOM_MIN_SPAN_DPS)
+    assert 0.05 / (hi - lo) >= 0.2
+    # a wide band is capped (it runs off the plot); a sigma back at the prior (reset) gives the full view
+    lo, hi = bias_plot_range(_band(t, (0.0, 0.0, 0.0), (0.8, 0.03, 0.03)), first_t_s=0.0)
+    assert hi - lo < 0.4
+    lo, hi = bias_plot_range(_band(t, (0.0, 0.0, 0.0), (5.0, 0.03, 0.03)), first_t_s=0.0)
+    assert hi - lo >= 10.0
+    # the reference lines stay in view
+    lo, hi = bias_plot_range(_band(t, (0.0, 0.0, 0.0), (0.03,) * 3), (0.9,), first_t_s=0.0)
+    assert hi >= 0.9
+
+
+def test_hold_range_moves_only_when_needed():
+    r = hold_range(None, (-0.52, 0.61))
+    assert r == pytest.approx((-0.8, 0.8))  # padded by 15 %, rounded out to a step of 0.2
+    assert hold_range(r, (-0.5, 0.6)) is r  # still holds: unchanged
+    assert hold_range(r, (-0.5, 0.9)) != r  # the estimate left it
+    assert hold_range(r, (0.01, 0.12)) != r  # much too wide now: zoom in
+    r = hold_range(None, (-0.021, 0.036))
+    assert r[1] - r[0] < 0.1
+
+
+def test_axis_states_from_published_and_sigma():
+    D = np.radians(1.0)
+    m = ViewModel()
+    assert [a["state"] for a in m.axis_states()] == ["waiting"] * 3
+    for k in range(600):  # 60 s walking: x converges, y flat at 0.3 deg/s, z (vertical) flat at 0.4
+        t = k * 0.1
+        m.push(fake_state(t, sigma=(max(0.5 - 0.01 * t, 0.06) * D, 0.3 * D, 0.4 * D), active=("pseudo_velocity",)))
+        if k == 100:
+            st = m.axis_states()
+            assert [a["state"] for a in st] == ["learning"] * 3  # young run: learning
+    st = {a["axis"]: a for a in m.axis_states()}
+    assert st["x"]["state"] == "learning" and "0.05" in st["x"]["why"]  # 0.06 is near the target
+    assert st["y"]["state"] == "not observable" and "not shrunk" in st["y"]["why"]
+    assert st["z"]["state"] == "not observable" and "vertical" in st["z"]["why"]  # body z = down here
+    assert st["z"]["sigma_dps"] == pytest.approx(0.4)
+    m.push(fake_state(60.0, sigma=(0.04 * D, 0.3 * D, 0.4 * D), active=("mag",), published=(True, False, False)))
+    st = {a["axis"]: a for a in m.axis_states()}
+    assert st["x"]["state"] == "calibrated" and st["y"]["state"] == "not observable"
+    assert "vertical" not in st["z"]["why"]  # the magnetometer is in use: the heading is seen
+    # no constraint at all for 30 s / mostly high dynamics
+    m2, m3 = ViewModel(), ViewModel()
+    for k in range(600):
+        m2.push(fake_state(k * 0.1, sigma=(0.3 * D,) * 3, active=()))
+        m3.push(fake_state(k * 0.1, sigma=(0.3 * D,) * 3, motion="high_dynamics", active=("accel_loose",)))
+    assert all("no constraint" in a["why"] for a in m2.axis_states())
+    assert all("high dynamics" in a["why"] for a in m3.axis_states())
+
+
+def test_link_health_rate_drops_and_stall():
+    from types import SimpleNamespace
+
+    from app.pipeline import PipelineStats
+    from drivers.source import DeviceInfo, LinkStats
+
+    st, ls = PipelineStats(), LinkStats()
+    pipe = SimpleNamespace(stats=st, source=SimpleNamespace(info=DeviceInfo("emu:x", "d", "chip"), stats=ls))
+    m = ViewModel()
+    assert m.link_health(None)["state"] == "none"
+    for k in range(30):  # 200 samples/s for 3 s, seen every 0.1 s
+        st.samples = 20 * k
+        h = m.link_health(pipe, now_s=100.0 + 0.1 * k)
+    assert h["state"] == "ok" and h["rate"] == pytest.approx(200.0, rel=0.05) and "emu:x" in h["text"]
+    ls.crc_errors = 3
+    st.samples += 20
+    h = m.link_health(pipe, now_s=103.0)
+    assert h["state"] == "dropping" and h["crc"] == 3
+    h = m.link_health(pipe, now_s=103.5 + 11.0)  # no new sample for 11.5 s
+    assert h["state"] == "stalled"
+    pipe.paused = True
+    assert m.link_health(pipe, now_s=115.0)["state"] == "paused"
 
 
 def _lan_address():
@@ -294,5 +412,30 @@ def test_charts_are_never_sent_empty():
         view.model.clear()  # as a replay seek does
         view.render(plot=True)
         assert view.plot.data[0][0] == 1.0  # the last real data stays until new data comes
+    finally:
+        view.close()
+
+
+def test_bias_plot_y_range_set_by_the_server():
+    """The page's plot gets a fixed y range: the whole band at first, then around the estimates,
+    then around zero in the error against a reference."""
+    D = np.radians(1.0)
+    view = BenchView(None, port=0)
+    try:
+        for k in range(50):  # 5 s: sigma still near the prior
+            view.model.push(fake_state(k * 0.1, bias=(0.5 * D, -0.5 * D, 0.2 * D), sigma=(3.0 * D,) * 3))
+        view.render(plot=True)
+        lo, hi = view.plot.scales["y"]["range"]
+        assert lo <= -3.5 and hi >= 3.5
+        for k in range(50, 400):
+            view.model.push(fake_state(k * 0.1, bias=(0.5 * D, -0.5 * D, 0.2 * D), sigma=(0.03 * D,) * 3))
+        view.render(plot=True)
+        lo, hi = view.plot.scales["y"]["range"]
+        assert -0.8 <= lo <= -0.53 and 0.53 <= hi <= 0.8
+        view.model.set_reference(0.0, 5.0, (0.49 * D, -0.52 * D, 0.21 * D))
+        view.render(plot=True)
+        lo, hi = view.plot.scales["y"]["range"]
+        assert view.plot_mode() == "error vs reference" and lo < -0.02 and hi > 0.03 and hi - lo <= 0.5
+        assert np.allclose(view.plot.data[1], 0.01) and np.allclose(view.plot.data[2], 0.02)
     finally:
         view.close()
