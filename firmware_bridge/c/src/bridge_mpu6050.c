@@ -122,13 +122,17 @@ int BridgeMpu6050ReadFifo(BridgeMpu6050 *mpu, BridgeImuRecord *records, int maxR
         return -1;
     }
     const uint16_t count = (uint16_t)((countBytes[0] << 8) | countBytes[1]);
-    if ((status & BRIDGE_MPU6050_INT_FIFO_OFLOW) || count >= BRIDGE_MPU6050_FIFO_BYTES ||
-        count % BRIDGE_MPU6050_FIFO_SAMPLE_BYTES != 0) {
-        /* frame alignment is lost: start again from an empty FIFO (inv_mpu6050 does the same) */
+    /* Linux inv_mpu_ring.c inv_mpu6050_read_fifo: reset on FIFO_OFLOW, and already when only 3 frames
+       of room are left ("to mitigate possible delay between reading fifo count and fifo data"): the
+       chip drops its oldest bytes when full, and the frame alignment with them. */
+    if ((status & BRIDGE_MPU6050_INT_FIFO_OFLOW) ||
+        count >= BRIDGE_MPU6050_FIFO_BYTES - BRIDGE_MPU6050_FIFO_MARGIN_SAMPLES * BRIDGE_MPU6050_FIFO_SAMPLE_BYTES) {
         mpu->fifoOverflows++;
         *overflowed = true;
         return BridgeMpu6050ResetFifo(mpu) == BridgeMpu6050Ok ? 0 : -1;
     }
+    /* A count that is not a multiple of 14 is a frame being written: read the whole frames, the
+       partial one stays in the FIFO and completes (same function: nb = fifo_count / bytes_per_datum). */
     int n = count / BRIDGE_MPU6050_FIFO_SAMPLE_BYTES;
     if (n > maxRecords) {
         n = maxRecords;

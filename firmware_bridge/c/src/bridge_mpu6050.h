@@ -30,6 +30,7 @@
 #define BRIDGE_MPU6050_WHO_AM_I 0x68
 #define BRIDGE_MPU6050_FIFO_BYTES 1024
 #define BRIDGE_MPU6050_FIFO_SAMPLE_BYTES 14
+#define BRIDGE_MPU6050_FIFO_MARGIN_SAMPLES 3 /* Linux inv_mpu_ring.c: reset with 3 frames of room left */
 #define BRIDGE_MPU6050_INT_FIFO_OFLOW 0x10
 #define BRIDGE_MPU6050_INT_DATA_RDY 0x01
 
@@ -87,8 +88,10 @@ BridgeMpu6050Result BridgeMpu6050SetSettings(BridgeMpu6050 *mpu, const BridgeMpu
 BridgeMpu6050Result BridgeMpu6050ResetFifo(BridgeMpu6050 *mpu);
 
 /**
- * @brief Reads whole samples from the FIFO. On overflow (INT_STATUS.FIFO_OFLOW, a full FIFO or a
- * count that is not a multiple of 14 bytes) the FIFO is reset, *overflowed is set and 0 returned.
+ * @brief Reads whole samples from the FIFO; a partial sample (count not a multiple of 14 bytes: the
+ * chip is writing it) stays for the next call. On overflow (INT_STATUS.FIFO_OFLOW, or no more than
+ * BRIDGE_MPU6050_FIFO_MARGIN_SAMPLES samples of room left) the FIFO is reset, *overflowed is set and
+ * 0 returned.
  * @param mpu Driver state.
  * @param records Destination.
  * @param maxRecords Capacity of records.

@@ -361,6 +361,56 @@ static void TestFirmwareOnModel(void) {
     assert(n == 3 && f[2].body[1] == BridgeMsgImuBatch);
 }
 
+/* One 14-byte FIFO frame (accel, temp, gyro; s16 BE) with the values 100 k + 1 .. 100 k + 7, bytes
+   [from, to) written to FIFO_R_W as the chip would (a partial frame is one the chip is still writing). */
+static void PushFrame(TestBoard *b, int k, int from, int to) {
+    uint8_t raw[14];
+    for (int i = 0; i < 7; i++) {
+        const uint16_t v = (uint16_t)(100 * k + i + 1);
+        raw[2 * i] = (uint8_t)(v >> 8);
+        raw[2 * i + 1] = (uint8_t)(v & 0xFFu);
+    }
+    for (int i = from; i < to; i++) {
+        Mpu6050SimWrite(&b->sim, 0x74, &raw[i], 1);
+    }
+}
+
+static void TestMpuFifoFrames(void) {
+    static TestBoard b;
+    static BridgeApp app;
+    static BridgeImuRecord r[80];
+    bool of = false;
+    Mpu6050SimPowerUp(&b.sim);
+    const BridgeImuContext ctx = {TRead, TWrite, TDelay, TNow, &b};
+    assert(BridgeAppInitialise(&app, &bridgeAppDefaultSettings, &ctx, TTransmit, &b) == BridgeMpu6050Ok);
+    BridgeMpu6050 *mpu = &app.mpu;
+    assert(BridgeMpu6050ResetFifo(mpu) == BridgeMpu6050Ok && b.sim.fifoCount == 0);
+
+    /* a count of 2 frames + 6 bytes: the 2 whole frames are read, the partial one waits (no reset) */
+    PushFrame(&b, 1, 0, 14);
+    PushFrame(&b, 2, 0, 14);
+    PushFrame(&b, 3, 0, 6);
+    assert(b.sim.fifoCount == 34);
+    int n = BridgeMpu6050ReadFifo(mpu, r, 80, &of);
+    assert(n == 2 && !of && b.sim.fifoCount == 6 && mpu->fifoOverflows == 0);
+    assert(r[0].accel[0] == 101 && r[0].accel[2] == 103 && r[0].temp == 104 && r[0].gyro[0] == 105);
+    assert(r[0].gyro[2] == 107 && r[1].accel[0] == 201 && r[1].gyro[2] == 207);
+    /* the rest of that frame arrives: it is read whole, still aligned */
+    PushFrame(&b, 3, 6, 14);
+    n = BridgeMpu6050ReadFifo(mpu, r, 80, &of);
+    assert(n == 1 && !of && b.sim.fifoCount == 0);
+    assert(r[0].accel[0] == 301 && r[0].temp == 304 && r[0].gyro[0] == 305 && r[0].gyro[2] == 307);
+
+    /* the kernel's margin: 70 frames (980 B) are read; 71 (994 B >= 1024 - 3 x 14) reset the FIFO */
+    for (int k = 0; k < 70; k++) PushFrame(&b, k, 0, 14);
+    n = BridgeMpu6050ReadFifo(mpu, r, 80, &of);
+    assert(n == 70 && !of && r[69].accel[0] == 100 * 69 + 1 && r[69].gyro[2] == 100 * 69 + 7);
+    for (int k = 0; k < 71; k++) PushFrame(&b, k, 0, 14);
+    assert(b.sim.fifoCount == 994 && !(b.sim.regs[0x3A] & 0x10));
+    n = BridgeMpu6050ReadFifo(mpu, r, 80, &of);
+    assert(n == 0 && of && b.sim.fifoCount == 0 && mpu->fifoOverflows == 1);
+}
+
 static int32_t DeadRead(void *h, uint8_t reg, uint8_t *d, uint16_t n) {
     (void)h; (void)reg;
     memset(d, 0xFF, n); /* open-drain bus with nothing attached reads 0xFF */
@@ -399,6 +449,7 @@ int main(int argc, char **argv) {
     TestFrameVectors();
     TestCommandReceiver();
     TestFirmwareOnModel();
+    TestMpuFifoFrames();
     TestNoChip();
     printf("test_bridge: all C tests passed (vectors: %s)\n", argv[1]);
     return 0;
