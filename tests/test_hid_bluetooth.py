@@ -268,3 +268,24 @@ def test_bluetooth_parser_fuzz(name):
     assert stats.crc_errors == int(changed.sum()) >= 0.3 * n  # every changed payload, nothing else
     assert stats.frames_ok + stats.framing_errors + stats.crc_errors == fed
     assert stats.frames_ok > 0.3 * n and stats.samples == stats.frames_ok
+
+
+# -- gyrocal devices: says when nominal scales are in use ----------------------------------------------
+
+@pytest.mark.parametrize("kw,expect", [
+    ({}, "factory calibration"),
+    ({"dongle": True, "blank_calibration_reads": 9}, "NOMINAL scales: calibration report 0x02 all zeros 5 times"),
+    ({"bus": "bt"}, "factory calibration"),
+])
+def test_devices_line_says_when_nominal_scales_are_in_use(kw, expect):
+    from app.commands.devices import list_hid_pads
+    from drivers.emul.hid_playstation import EmulatedPlayStationPad
+    from drivers.hid.probe import calibration_note
+
+    clock = VirtualClock()
+    pad = EmulatedPlayStationPad("ds4", const_feed((0, 0, 0), (0, G0, 0)), clock, **kw)
+    entry = pad.enumerate_entry()
+    lines, _ = list_hid_pads(lambda: [entry], probe=lambda e: calibration_note(e, device=pad, clock=clock))
+    assert len(lines) == 1 and lines[0].endswith(f"[{expect}]")
+    # the Switch Pro is not probed (its SPI flash needs the USB handshake)
+    assert calibration_note({"vendor_id": 0x057E, "product_id": 0x2009, "path": b"x"}) is None

@@ -31,8 +31,10 @@ def list_serial_ports() -> tuple[list[str], str | None]:
     return lines, None
 
 
-def list_hid_pads(enumerate_fn: Callable[[], list[dict]] | None = None, *, show_all: bool = False
-                  ) -> tuple[list[str], str | None]:
+def list_hid_pads(enumerate_fn: Callable[[], list[dict]] | None = None, *, show_all: bool = False,
+                  probe: Callable[[dict], str | None] | None = None) -> tuple[list[str], str | None]:
+    """``probe(entry)``: a note on the pad's calibration appended to its line (``run`` passes
+    drivers.hid.probe.calibration_note: "NOMINAL scales: ..." when the factory one is unusable)."""
     from drivers.errors import BackendUnavailableError  # noqa: PLC0415
     from drivers.hid.ids import format_vid_pid, pad_for_vid_pid  # noqa: PLC0415
 
@@ -54,7 +56,9 @@ def list_hid_pads(enumerate_fn: Callable[[], list[dict]] | None = None, *, show_
         path_s = path.decode(errors="replace") if isinstance(path, bytes) else str(path)
         pad = pad_for_vid_pid(vid, pid)
         if pad is not None:
-            lines.append(f"hid:{pad.model}  {pad.label} {format_vid_pid(vid, pid)} path {path_s}")
+            note = probe(e) if probe is not None else None
+            lines.append(f"hid:{pad.model}  {pad.label} {format_vid_pid(vid, pid)} path {path_s}"
+                         + (f"  [{note}]" if note else ""))
         elif show_all:
             lines.append(f"({format_vid_pid(vid, pid)} {e.get('product_string') or ''} path {path_s}: not supported)")
     return lines, None
@@ -93,11 +97,17 @@ def render(sections: list[tuple[str, list[str], str | None]], out: TextIO) -> No
             print(f"  none found{f' ({why})' if why else ''}", file=out)
 
 
+def _calibration_note(entry: dict) -> str | None:
+    from drivers.hid.probe import calibration_note  # noqa: PLC0415
+
+    return calibration_note(entry)
+
+
 def run(args: argparse.Namespace) -> int:
     import sys  # noqa: PLC0415
 
     sections = [("Serial ports", *list_serial_ports()),
-                ("HID pads", *list_hid_pads(show_all=getattr(args, "all_hid", False))),
+                ("HID pads", *list_hid_pads(show_all=getattr(args, "all_hid", False), probe=_calibration_note)),
                 ("I2C chips", *list_i2c())]
     render(sections, sys.stdout)
     return 0
