@@ -125,6 +125,13 @@ class HidPadSource:
         else:
             rid, n = model.calibration_report_id, model.calibration_report_len
         order = ps.ds4_calibration_order(self.pad.product_id, self.bluetooth) if model is ps.DS4 else "usb"
+        if self.bluetooth and model is ps.DS4:
+            # SDL reads 0x02 first over Bluetooth too: "this report switches them into advanced
+            # report mode" (0x11 reports); the kernel reads only 0x05. Its content is not used.
+            try:
+                self.transport.get_feature_report(model.calibration_report_id, model.calibration_report_len)
+            except DeviceError:
+                pass
         why = ""
         for attempt in range(1, CALIBRATION_TRIES + 1):
             buf = self.transport.get_feature_report(rid, n)
