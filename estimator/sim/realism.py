@@ -76,8 +76,8 @@ class Realism:
     # --- sway and tremor ---
     sway_trunk_rms_deg: Range = (0.2, 0.4)
     sway_hand_rms_deg: Range = (0.1, 0.2)
-    tremor_rate_rms_dps: Range = (0.35, 0.55)
-    body_tremor_gain: float = 0.7
+    tremor_rate_rms_dps: Range = (0.4, 0.6)
+    body_tremor_gain: float = 1.0
     # --- pointing wander and head motion ---
     wander_rms_deg: Range = (1.0, 2.0)
     head_rms_deg: Range = (3.0, 8.0)
