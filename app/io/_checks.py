@@ -65,7 +65,8 @@ def check_time(path: Path | str, t_s: np.ndarray, lines: np.ndarray | None, name
         kind = "repeated" if dt[i - 1] == 0 else "goes backwards"
         raise InputFormatError(
             path,
-            f"timestamp {name}={t_s[i]!r} {kind} (previous {t_s[i - 1]!r}); timestamps must strictly increase",
+            f"timestamp {name}={float(t_s[i])!r} {kind} (previous {float(t_s[i - 1])!r}); "
+            "timestamps must strictly increase",
             line=_line(lines, i),
         )
 
