@@ -88,3 +88,22 @@ def test_unknown_context_and_missing_folder(tmp_path, capsys):
                  "--final-static", "5"]) == 2
     err = capsys.readouterr().err
     assert str(missing) in err and "does not exist" in err
+
+
+def test_simulate_realism_hard(tmp_path):
+    from estimator.sim import Realism
+
+    out = tmp_path / "h.csv"
+    assert main(["simulate", "--context", "ear", "--duration", "30", "--seed", "2", "-o", str(out),
+                 "--final-static", "8", "--realism", "hard"]) == 0
+    meta, header, rows = _read_table(out)
+    assert meta["realism"] == "hard"
+    ref = simulate_walk("ear", 30.0, 2, final_static_s=8.0, realism=Realism.hard())
+    data = np.array([[float(x) if x else np.nan for x in r] for r in rows])
+    np.testing.assert_array_equal(data[:, 1:4], ref.gyro_rad_s)
+    assert not np.array_equal(data[:, 1:4], simulate_walk("ear", 30.0, 2, final_static_s=8.0).gyro_rad_s)
+    meta, _, _ = _read_table(tmp_path / "h.truth.csv")
+    assert meta["realism"] == "hard"
+    with pytest.raises(SystemExit) as ex:
+        main(["simulate", "--context", "ear", "--duration", "30", "--seed", "2", "-o", str(out), "--realism", "x"])
+    assert ex.value.code == 2

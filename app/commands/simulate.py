@@ -1,6 +1,7 @@
 """``gyrocal simulate``: write a simulated walk as a gyrocal CSV plus a truth file beside it.
 
     gyrocal simulate --context pocket --duration 180 --seed 1 -o walk.csv [--rate-hz R] [--no-mag]
+                     [--realism legacy|hard]
 
 writes ``walk.csv`` (sensor outputs; ``#`` metadata: context, seed, rate, static_start_s, simulator
 version) and ``walk.truth.csv`` (t, true additive gyro bias in rad/s, attitude q_nb wxyz, NED position
@@ -18,7 +19,7 @@ import numpy as np
 
 from ..io.gyrocal_csv import write_gyrocal_csv
 from drivers.errors import GyrocalError
-from estimator.sim import CONTEXTS, SensorErrors, simulate_walk
+from estimator.sim import CONTEXTS, Realism, SensorErrors, simulate_walk
 
 TRUTH_COLUMNS = ("t", "bias_x", "bias_y", "bias_z", "qw", "qx", "qy", "qz", "pn", "pe", "pd", "vn", "ve",
                  "vd", "label")
@@ -53,6 +54,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--inject-gyro-bias-dps", type=_inject, default=None, metavar="X,Y,Z",
                    help="extra gyro bias added to the simulated one (deg/s)")
     p.add_argument("--perfect", action="store_true", help="error-free sensors (truth = outputs)")
+    p.add_argument("--realism", choices=("legacy", "hard"), default="legacy",
+                   help="legacy: the original walks (default); hard: as hard as a real walk (sway, pointing "
+                        "wander, gait drift, heel strikes, pauses, gyro scale 1-3 %%, accel errors, magnetic "
+                        "sources; with --perfect only the motion effects)")
 
 
 def _write_truth(path: Path, walk, meta: dict) -> None:
@@ -78,11 +83,15 @@ def run(args: argparse.Namespace) -> int:
     if not out.parent.is_dir():
         raise GyrocalError(f"{out}: folder {out.parent} does not exist")
     errors = SensorErrors.none() if args.perfect else SensorErrors()
+    realism = Realism.parse(args.realism)
+    if args.perfect:
+        realism = realism.with_(scale_errors=False, accel_errors=False, mag_disturbances=False)
     if args.inject_gyro_bias_dps is not None:
         errors = errors.with_(gyro_bias_offset_rad_s=tuple(math.radians(x) for x in args.inject_gyro_bias_dps))
     try:
         walk = simulate_walk(args.context, args.duration, args.seed, rate_hz=args.rate_hz,
-                             final_static_s=args.final_static, with_mag=not args.no_mag, errors=errors)
+                             final_static_s=args.final_static, with_mag=not args.no_mag, errors=errors,
+                             realism=realism)
     except ValueError as err:
         raise GyrocalError(f"--context {args.context} --duration {args.duration:g}: {err}") from None
     meta = walk.meta()
