@@ -10,6 +10,10 @@ A report folder holds
 - ``timeline.png``: the motion state and, per constraint, the epochs where it was applied;
 - ``report.json``: every figure of the above.
 
+Against a ground-truth file (``--reference-file mocap-truth.json`` etc., ``app/truth.py``) the report
+also names the truth's source and its +- (1 sigma), and gives the RMS over the last 60 s against the
+pass mark 0.10 + 2 unc, the convergence from the start, the 3-sigma coverage and the false publishes.
+
 matplotlib (Agg backend) is imported inside the plotting functions only, so that the rest of the app
 does not pay for it. The batch summary (Table IV: RMS per axis per context) is here too.
 """
@@ -25,11 +29,11 @@ import numpy as np
 
 from drivers.errors import GyrocalError
 
-__all__ = ["jsonable", "write_report", "plot_bias", "plot_timeline", "table_iii_markdown", "context_summary",
-           "context_table_lines", "write_batch_summary"]
+__all__ = ["jsonable", "write_report", "plot_bias", "plot_timeline", "table_iii_markdown", "truth_markdown",
+           "context_summary", "context_table_lines", "write_batch_summary"]
 
 DEG = math.pi / 180.0
-RECORDING_KEYS = ("name", "context", "reference", "reference_dps", "axes", "report")
+RECORDING_KEYS = ("name", "context", "reference", "reference_dps", "axes", "truth", "report")
 MOTION_COLOURS = {"static": "#2ca02c", "quasi_static": "#98df8a", "walking": "#1f77b4",
                   "high_dynamics": "#d62728"}
 
@@ -72,6 +76,31 @@ def table_iii_markdown(ref_dps, scores: dict) -> list[str]:
     return out
 
 
+def truth_markdown(truth: dict) -> list[str]:
+    """The figures against a ground truth (``app.truth.truth_summary``) as Markdown lines."""
+    ax = truth["axes"]
+    rows = [
+        ("Truth (deg/s)", truth["bias_dps"], "+.3f"),
+        ("Truth +- (1 sigma, deg/s)", truth["sigma_dps"], ".3f"),
+        ("RMS last 60 s (deg/s)", [ax[a]["rms_last"] for a in "xyz"], ".3f"),
+        ("Convergence from the start (s)", [ax[a]["conv_time_s"] for a in "xyz"], ".1f"),
+        ("3-sigma coverage", [ax[a]["coverage"] for a in "xyz"], ".2f"),
+    ]
+    out = [f"Truth: {truth['source']}; {truth['kind']}"
+           + (f" of {truth['series_points']} points" if truth.get("series_points") else "") + ".", "",
+           "| | X | Y | Z |", "|---|---:|---:|---:|"]
+    out += [f"| {name} | " + " | ".join(_fmt(v, spec) for v in vals) + " |" for name, vals, spec in rows]
+    out.append("| Within 0.10 + 2 unc | " + " | ".join("yes" if ax[a]["pass"] else "**no**" for a in "xyz") + " |")
+    out.append("| Published at the end | " + " | ".join("yes" if ax[a]["published_end"] else "no" for a in "xyz")
+               + " |")
+    cov = truth.get("coverage")
+    out += ["", f"Coverage: {_fmt(cov, '.2f')} of the epochs after 20 s have |error| <= 3 sqrt(sigma^2 + "
+                "unc^2) on all three axes (sigma = gyrocal's own, unc = the truth's). False publishes: "
+                f"{truth['false_publish_epochs']} of {truth['n_epochs']} epochs (a published axis more than "
+                "0.2 deg/s and 3 unc off)."]
+    return out
+
+
 def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
     """(start, stop) index pairs of the True runs of a boolean array."""
     m = np.concatenate([[False], np.asarray(mask, bool), [False]])
@@ -89,8 +118,9 @@ def _pyplot():
 
 
 def plot_bias(path, t_s, bias_rad_s, sigma_rad_s, ref_rad_s, *, t0: float, t_end=None, ref_period=None,
-              title: str = "") -> Path:
-    """Three stacked panels (x, y, z): estimate, +-1 sigma band, reference line; time from ``t0``."""
+              title: str = "", ref_sigma_rad_s=None) -> Path:
+    """Three stacked panels (x, y, z): estimate, +-1 sigma band, reference line (with the truth's
+    +-1 sigma band when ``ref_sigma_rad_s`` is given); time from ``t0``."""
     plt = _pyplot()
     t = np.asarray(t_s, float) - t0
     b = np.asarray(bias_rad_s, float) / DEG
@@ -102,6 +132,9 @@ def plot_bias(path, t_s, bias_rad_s, sigma_rad_s, ref_rad_s, *, t0: float, t_end
                         label="estimate +-1 sigma")
         ax.plot(t, b[:, i], color="#1f77b4", lw=1.2, label="gyrocal estimate")
         ax.axhline(ref[i], color="#d62728", ls="--", lw=1.2, label=f"reference {ref[i]:+.3f}")
+        if ref_sigma_rad_s is not None:
+            rs = float(np.asarray(ref_sigma_rad_s, float).reshape(3)[i]) / DEG
+            ax.axhspan(ref[i] - rs, ref[i] + rs, color="#d62728", alpha=0.12, lw=0, label="truth +-1 sigma")
         if ref_period is not None:
             ax.axvspan(ref_period[0] - t0, ref_period[1] - t0, color="#7f7f7f", alpha=0.15,
                        label="reference period")
@@ -179,10 +212,11 @@ def constraint_shares(active: list[str]) -> dict[str, float]:
 
 def write_report(folder, *, name: str, description: str, res, t0: float, ref_rad_s, ref_desc: str,
                  ref_period, t_end: float, band_dps: float, scores: dict, summary: dict,
-                 plots: bool = True) -> dict:
+                 plots: bool = True, truth: dict | None = None) -> dict:
     """Write report.md, report.json and (with ``plots``) bias.png and timeline.png into ``folder``.
 
-    Returns the JSON content (also written). ``scores`` is score_estimates' output in deg/s.
+    Returns the JSON content (also written). ``scores`` is score_estimates' output in deg/s; ``truth``
+    the figures against a ground truth (``app.truth.truth_summary``), or None.
     """
     folder = Path(folder)
     try:
@@ -193,7 +227,8 @@ def write_report(folder, *, name: str, description: str, res, t0: float, ref_rad
     files = {"markdown": "report.md", "json": "report.json"}
     if plots:
         plot_bias(folder / "bias.png", res.t_s, res.bias_rad_s, res.sigma_rad_s, ref_rad_s, t0=t0, t_end=t_end,
-                  ref_period=ref_period, title=f"{name}: gyro bias estimate vs reference")
+                  ref_period=ref_period, title=f"{name}: gyro bias estimate vs reference",
+                  ref_sigma_rad_s=None if truth is None else np.asarray(truth["sigma_dps"], float) * DEG)
         plot_timeline(folder / "timeline.png", res.t_s, res.motion, res.active, t0=t0,
                       title=f"{name}: motion state and constraints applied")
         files.update(bias_plot="bias.png", timeline_plot="timeline.png")
@@ -209,6 +244,7 @@ def write_report(folder, *, name: str, description: str, res, t0: float, ref_rad
                  for a, s in scores.items()},
         "motion_fraction": _shares(res.motion),
         "constraint_fraction": constraint_shares(res.active),
+        "truth": truth,
         "summary": summary,
         "files": files,
     }
@@ -218,6 +254,8 @@ def write_report(folder, *, name: str, description: str, res, t0: float, ref_rad
           "(converged = stays inside the band until the end of the scored span).", "",
           "## Table III", ""]
     md += table_iii_markdown(ref_dps, scores)
+    if truth is not None:
+        md += ["", "## Against the ground truth", ""] + truth_markdown(truth)
     b, sg = summary["final_gyro_bias_dps"], summary["final_sigma_dps"]
     inj = summary.get("injected_gyro_bias_dps") or [0.0, 0.0, 0.0]
     md += ["", "## Final estimate", "", "| axis | bias (deg/s) | sigma (deg/s) | published |", "|---|---:|---:|---|"]
@@ -324,6 +362,18 @@ def write_batch_summary(folder, *, source: str, results: list[dict], skipped: li
         md.append(f"| {name} | {r.get('context') or '-'} | {ref} | "
                   + " | ".join(_fmt(r["axes"][a]["rms_after_conv_deg_s"], ".3f") for a in "xyz") + " | "
                   + " | ".join(_fmt(r["axes"][a]["conv_time_s"], ".1f") for a in "xyz") + " |")
+    with_truth = [r for r in results if r.get("truth")]
+    if with_truth:
+        md += ["", "## Against the ground truth", "",
+               "| recording | truth +- x / y / z (deg/s) | RMS last 60 s X | Y | Z | within 0.10 + 2 unc "
+               "| coverage | published |", "|---|---|---:|---:|---:|---|---:|---|"]
+        for r in with_truth:
+            t = r["truth"]
+            md.append(f"| {r['name']} | " + " / ".join(f"{t['bias_dps'][i]:+.3f}+-{t['sigma_dps'][i]:.3f}"
+                                                      for i in range(3)) + " | "
+                      + " | ".join(_fmt(t["axes"][a]["rms_last"], ".3f") for a in "xyz") + " | "
+                      + f"{sum(bool(t['axes'][a]['pass']) for a in 'xyz')}/3 | {_fmt(t['coverage'], '.2f')} | "
+                      + "".join(a.upper() if t["axes"][a]["published_end"] else "-" for a in "xyz") + " |")
     if skipped:
         md += ["", "## Skipped", ""] + [f"- `{p}`: {why}" for p, why in skipped]
     try:

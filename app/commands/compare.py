@@ -6,6 +6,8 @@ the same way against the same reference (the paper's Table III figures, per meth
 
 Every method is scored on gyrocal's epoch times (the estimate in force at each epoch), over the same
 span as ``validate`` (up to the reference period when it is in the recording, else to the end).
+Against a ground-truth file (``--reference-file mocap-truth.json``, a small JSON or a bias CSV) each
+axis also carries the truth's +-, the pass mark RMS <= 0.10 + 2 unc and, for gyrocal, the coverage.
 """
 
 from __future__ import annotations
@@ -42,9 +44,10 @@ def missing_methods() -> dict[str, str]:
     return out
 
 
-def run_methods(rec, *, config=None, methods=None) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+def run_methods(rec, *, config=None, methods=None, keep=None) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     """{method: (t_s, bias_rad_s (N, 3))} for gyrocal, every available baseline and, when the
-    recording carries it, Android's own estimate. ``methods`` restricts the set by name."""
+    recording carries it, Android's own estimate. ``methods`` restricts the set by name; a ``keep``
+    dict receives gyrocal's whole ReplayResult under "gyrocal"."""
     want = (lambda name: methods is None or name in methods)
     out: dict[str, tuple[np.ndarray, np.ndarray]] = {}
     if want("gyrocal"):
@@ -52,6 +55,8 @@ def run_methods(rec, *, config=None, methods=None) -> dict[str, tuple[np.ndarray
         if res.t_s.size == 0:
             raise GyrocalError(f"{rec.path}: too short to calibrate")
         out["gyrocal"] = (res.t_s, res.bias_rad_s)
+        if keep is not None:
+            keep["gyrocal"] = res
     mag = rec.mag_uT
     for b in BASELINES:
         if not want(b.name) or not baseline_available(b)[0]:
@@ -66,21 +71,37 @@ def run_methods(rec, *, config=None, methods=None) -> dict[str, tuple[np.ndarray
 
 
 def compare_recording(rec, reference_rad_s, t_end=None, *, band_dps: float = 0.2, config=None,
-                      methods=None) -> dict:
+                      methods=None, truth=None, inject_dps=None) -> dict:
     """``{method: {"x"|"y"|"z": {"conv_time_s", "rms_after_conv_deg_s", "final_err_deg_s",
     "rms_last_deg_s"}}}`` against ``reference_rad_s`` (3,), scored up to ``t_end`` (input time base;
     None = the end). Pure: no printing, no files. NaN conv/RMS after convergence = never converged
-    into the ``band_dps`` band (and stayed there)."""
+    into the ``band_dps`` band (and stayed there).
+
+    With ``truth`` (an ``app.io.reference_file.BiasReference``, plus ``inject_dps`` added to it) the
+    reference is the truth on the epochs, and each axis also has "truth_unc_deg_s", "pass" (RMS last
+    60 s <= 0.10 + 2 unc), "coverage" and "coverage_all_axes" (gyrocal's; None for the others)."""
     ref_dps = np.asarray(reference_rad_s, float).reshape(3) / DEG
-    series = run_methods(rec, config=config, methods=methods)
+    kept: dict = {}
+    series = run_methods(rec, config=config, methods=methods, keep=kept)
     t_epochs = series["gyrocal"][0] if "gyrocal" in series else np.arange(rec.t_s[0], rec.t_s[-1], 0.1)
+    if truth is not None:
+        from ..truth import score_result, truth_on_epochs
+        from estimator.scoring import score_against_truth
+
+        rb, rs = truth_on_epochs(truth, t_epochs, float(rec.t_s[0]), inject_dps)
     out = {}
     for name, (t, b) in series.items():
         est = hold_onto(t_epochs, t, b) / DEG
-        sc = score_estimates(t_epochs, est, ref_dps, band_dps, t_end=t_end)
+        sc = score_estimates(t_epochs, est, ref_dps if truth is None else rb, band_dps, t_end=t_end)
         out[name] = {ax: {"conv_time_s": s["conv_time_s"], "rms_after_conv_deg_s": s["rms_after_conv"],
                           "final_err_deg_s": s["final_err"], "rms_last_deg_s": s["rms_last"]}
                      for ax, s in sc.items()}
+        if truth is not None:
+            tr = (score_result(kept["gyrocal"], truth, float(rec.t_s[0]), inject_dps) if name == "gyrocal"
+                  else score_against_truth(t_epochs, est, rb, rs, t_start=float(rec.t_s[0])))
+            for ax in "xyz":
+                out[name][ax].update(truth_unc_deg_s=tr["axes"][ax]["unc"], coverage=tr["axes"][ax]["coverage"],
+                                     coverage_all_axes=tr["coverage"], **{"pass": tr["axes"][ax]["pass"]})
     return out
 
 
@@ -123,7 +144,10 @@ def add_arguments(p) -> None:
                    help="reference period in s from the recording's start (default: the quasi-static "
                         "period at the end)")
     p.add_argument("--reference-file", metavar="F", action="append",
-                   help="static recording(s) of the same device for the reference (repeat to average)")
+                   help="a ground truth (mocap-truth.json, a small JSON or a bias CSV in rad/s), or static "
+                        "recording(s) of the same device for the reference (repeat to average)")
+    p.add_argument("--reference-walk", metavar="NAME",
+                   help="the walk of a mocap-truth.json (default: the input folder's name)")
     p.add_argument("--json", metavar="OUT.json", help="write the figures as JSON")
     p.add_argument("--band-dps", type=float, default=0.2, help="convergence band (deg/s)")
     p.add_argument("--inject-gyro-bias-dps", metavar="X,Y,Z", type=dps_triplet,
@@ -136,8 +160,12 @@ def run(args) -> int:
     rec = load_input(args.input)
     if args.reference and args.reference_file:
         raise GyrocalError("give either --reference or --reference-file, not both")
-    ref, t_end, ref_desc, _ = resolve_reference(rec, args.input, args.reference, args.reference_file,
-                                                args.inject_gyro_bias_dps)
+    from ..truth import split_reference_files
+
+    truth_src, static_files = split_reference_files(args.reference_file, args.reference_walk)
+    truth = truth_src.select(args.reference_walk, args.input) if truth_src is not None else None
+    ref, t_end, ref_desc, _ = resolve_reference(rec, args.input, args.reference, static_files,
+                                                args.inject_gyro_bias_dps, truth=truth)
     dropped_android = False
     if args.inject_gyro_bias_dps:
         inj = np.asarray(args.inject_gyro_bias_dps, float) * DEG
@@ -145,12 +173,20 @@ def run(args) -> int:
         dropped_android = len(meta) != len(rec.meta)
         rec = replace(rec, gyro_rad_s=rec.gyro_rad_s + inj, meta=meta)
     missing = missing_methods()
-    result = compare_recording(rec, ref, t_end, band_dps=args.band_dps, config=config_from_args(args))
+    result = compare_recording(rec, ref, t_end, band_dps=args.band_dps, config=config_from_args(args),
+                               truth=truth, inject_dps=args.inject_gyro_bias_dps)
     notes = limit_notes(ref)
     print(f"reference: {ref_desc} = [" + ", ".join(f"{v:+.3f}" for v in ref / DEG) + "] deg/s; scored up to "
           f"{t_end - rec.t_s[0]:.1f} s; band {args.band_dps} deg/s; conv in s, RMS and errors in deg/s")
     for line in format_table(result, notes):
         print(line)
+    if truth is not None:
+        g = result.get("gyrocal")
+        print("truth +- (1 sigma): " + " / ".join(f"{v:.3f}" for v in truth.mean_sigma_rad_s() / DEG)
+              + " deg/s; RMS last 60 s within 0.10 + 2 unc: "
+              + "; ".join(f"{m} {''.join('.' if r[a]['pass'] else '!' for a in 'xyz')}" for m, r in result.items())
+              + (f"; gyrocal coverage {g['x']['coverage_all_axes']:.2f}" if g and g["x"]["coverage_all_axes"]
+                 is not None else ""))
     for name, note in notes.items():
         print(f"! {name}: {note}")
     if dropped_android:

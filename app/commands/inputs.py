@@ -1,6 +1,7 @@
 """What the commands read: an input recording (``load_input``) and its static reference
 (``resolve_reference``: a START:END span, the period marked in the view, the detected final
-quasi-static period, or the static periods of other recordings), for validate and compare."""
+quasi-static period, the static periods of other recordings, or a ground-truth file), for validate
+and compare."""
 
 from __future__ import annotations
 
@@ -63,10 +64,13 @@ def reference_from_files(files) -> tuple[np.ndarray, str]:
     return np.mean(means, axis=0), "static periods of " + " + ".join(str(f) for f in files)
 
 
-def resolve_reference(rec, path, span_s=None, ref_files=None, inject_dps=None, *, file_ref=None):
+def resolve_reference(rec, path, span_s=None, ref_files=None, inject_dps=None, *, file_ref=None, truth=None):
     """(reference rad/s incl. any injected bias, end of the scored span, description, reference period
-    on the input's time base or None). ``file_ref`` = a precomputed reference_from_files() result."""
+    on the input's time base or None). ``file_ref`` = a precomputed reference_from_files() result;
+    ``truth`` = a ground truth (``app.io.reference_file.BiasReference``): its mean, the whole input scored."""
     inj = np.asarray(inject_dps or (0.0, 0.0, 0.0), float) * DEG
+    if truth is not None:
+        return truth.mean_bias_rad_s() + inj, float(rec.t_s[-1]), truth.describe(), None
     if ref_files or file_ref is not None:
         ref, desc = file_ref if file_ref is not None else reference_from_files(ref_files)
         return ref + inj, float(rec.t_s[-1]), desc, None

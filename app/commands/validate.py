@@ -2,6 +2,11 @@
 learned while walking against a static reference period (the paper's Table III), with a report folder
 (report.md, bias.png, timeline.png, report.json; see app/report.py).
 
+    gyrocal validate WALK --reference-file mocap-truth.json [--reference-walk NAME]
+
+scores against a ground truth instead (a mocap-truth.json walk, a small JSON or a bias CSV: see
+app/io/reference_file.py), with its +-, the pass mark and the 3-sigma coverage (app/truth.py).
+
     gyrocal validate DIR [--jobs N]   every recording in a folder, with Table IV (RMS per context)
 
 For a folder that is not itself a recording, each entry (file or subfolder) that the readers accept
@@ -34,8 +39,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="reference period in s from the recording's start (default: detect the "
                         "quasi-static period at the end)")
     p.add_argument("--reference-file", metavar="F", action="append",
-                   help="take the reference from the static periods of another recording of the same "
-                        "device (repeat to average several)")
+                   help="a ground truth (mocap-truth.json, a JSON {bias_deg_s, sigma_deg_s} or a CSV "
+                        "t,bias_x,bias_y,bias_z[,sigma_x,...] in rad/s), or static recording(s) of the same "
+                        "device whose static periods give the reference (repeat to average several)")
+    p.add_argument("--reference-walk", metavar="NAME",
+                   help="the walk of a mocap-truth.json (default: the input folder's name)")
     p.add_argument("--inject-gyro-bias-dps", metavar="X,Y,Z", type=dps_triplet)
     p.add_argument("--band-dps", type=float, default=0.2, help="convergence band (deg/s)")
     p.add_argument("--json", metavar="OUT.json", help="write the figures (batch: the summary) as JSON")
@@ -56,14 +64,15 @@ def _default_report_dir(path: str) -> Path:
 def validate_one(path: str, opts: dict) -> dict:
     """Validate one recording; returns its figures (deg/s) and writes its report folder if asked.
 
-    ``opts``: span, file_ref, inject, band, accel_coupling, gyro_scale, no_mag, report_dir (None: no report),
-    plots, progress. Top-level and picklable, for the process pool.
+    ``opts``: span, file_ref, truth (a ReferenceSource), truth_walk, inject, band, accel_coupling, gyro_scale,
+    no_mag, report_dir (None: no report), plots, progress. Top-level and picklable, for the process pool.
     """
     from ..io import describe
 
     rec = load_input(path)
+    truth = opts["truth"].select(opts.get("truth_walk"), path) if opts.get("truth") is not None else None
     ref, t_end, ref_desc, ref_period = resolve_reference(rec, path, opts.get("span"), None, opts.get("inject"),
-                                                         file_ref=opts.get("file_ref"))
+                                                         file_ref=opts.get("file_ref"), truth=truth)
     cfg = config_from_args(argparse.Namespace(accel_coupling=opts.get("accel_coupling", "tight"),
                                               no_mag=opts.get("no_mag", False),
                                               gyro_scale=opts.get("gyro_scale", "consider"),
@@ -73,8 +82,15 @@ def validate_one(path: str, opts: dict) -> dict:
     if res.t_s.size == 0:
         raise GyrocalError(f"{path}: too short to calibrate")
     band = opts.get("band", 0.2)
-    scores = score_estimates(res.t_s, res.bias_rad_s / DEG, ref / DEG, band, t_end=t_end)
     t0 = float(rec.t_s[0])
+    truth_out = None
+    ref_scored = ref / DEG
+    if truth is not None:
+        from ..truth import score_result, truth_on_epochs, truth_summary
+
+        ref_scored = truth_on_epochs(truth, res.t_s, t0, opts.get("inject"))[0]
+        truth_out = truth_summary(truth, score_result(res, truth, t0, opts.get("inject")))
+    scores = score_estimates(res.t_s, res.bias_rad_s / DEG, ref_scored, band, t_end=t_end)
     out = {
         "name": Path(path).name,
         "path": str(path),
@@ -88,6 +104,7 @@ def validate_one(path: str, opts: dict) -> dict:
                      "rms_last_deg_s": s["rms_last"], "final_err_deg_s": s["final_err"]}
                  for a, s in scores.items()},
         "samples_per_s": res.samples_per_s,
+        "truth": truth_out,
         "report": None,
     }
     if opts.get("report_dir") is not None:
@@ -96,7 +113,7 @@ def validate_one(path: str, opts: dict) -> dict:
         folder = Path(opts["report_dir"])
         write_report(folder, name=Path(path).name, description=describe(rec), res=res, t0=t0, ref_rad_s=ref,
                      ref_desc=ref_desc, ref_period=ref_period, t_end=t_end, band_dps=band, scores=scores,
-                     summary=replay_summary(res), plots=opts.get("plots", True))
+                     summary=replay_summary(res), plots=opts.get("plots", True), truth=truth_out)
         out["report"] = str(folder)
     return out
 
@@ -220,8 +237,12 @@ def run(args) -> int:
         raise GyrocalError(f"--jobs must be >= 1, got {args.jobs}")
     if args.reference and args.reference_file:
         raise GyrocalError("give either --reference or --reference-file, not both")
-    file_ref = reference_from_files(args.reference_file) if args.reference_file else None
-    opts = {"span": args.reference, "file_ref": file_ref, "inject": args.inject_gyro_bias_dps,
+    from ..truth import split_reference_files, truth_lines
+
+    truth, static_files = split_reference_files(args.reference_file, args.reference_walk)
+    file_ref = reference_from_files(static_files) if static_files else None
+    opts = {"span": args.reference, "file_ref": file_ref, "truth": truth, "truth_walk": args.reference_walk,
+            "inject": args.inject_gyro_bias_dps,
             "band": args.band_dps, "accel_coupling": args.accel_coupling, "gyro_scale": args.gyro_scale,
             "no_mag": args.no_mag, "latitude": args.latitude,
             "plots": not args.no_plots, "progress": None if not args.no_progress else False}
@@ -237,10 +258,15 @@ def run(args) -> int:
     print(f"{'RMS after conv.':22s}" + "".join(f"{scores[a]['rms_after_conv']:10.3f}" for a in "xyz"))
     print(f"{'Convergence (s)':22s}" + "".join(f"{scores[a]['conv_time_s']:10.1f}" for a in "xyz"))
     print(f"{'RMS last 60 s':22s}" + "".join(f"{scores[a]['rms_last']:10.3f}" for a in "xyz"))
+    if out["truth"] is not None:
+        print("\n".join(truth_lines(out["truth"])))
     if out["report"]:
         print(f"report: {Path(out['report']) / 'report.md'}")
     if args.json:
+        from ..report import jsonable
+
         _write_json(args.json, {"reference_dps": out["reference_dps"], "reference": out["reference"],
                                 "scored_until_s": out["scored_until_s"], "band_dps": args.band_dps,
-                                "axes": scores, "samples_per_s": out["samples_per_s"]})
+                                "axes": scores, "samples_per_s": out["samples_per_s"],
+                                **({"truth": jsonable(out["truth"])} if out["truth"] is not None else {})})
     return 0

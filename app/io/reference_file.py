@@ -33,7 +33,7 @@ import numpy as np
 
 from drivers.errors import InputFormatError
 
-__all__ = ["BiasReference", "read_reference_file", "is_bias_reference_file", "tyrex_walk_name",
+__all__ = ["BiasReference", "ReferenceSource", "open_reference_file", "read_reference_file", "is_bias_reference_file", "tyrex_walk_name",
            "BIAS_MAX_RAD_S"]
 
 DEG = math.pi / 180.0
@@ -118,10 +118,30 @@ def is_bias_reference_file(path) -> bool:
     return False
 
 
-def read_reference_file(path, *, walk: str | None = None, input_path=None) -> BiasReference:
-    """The ground truth in ``path`` (see the module docstring). ``walk`` picks the entry of a
-    ``mocap-truth.json`` (default: the name of ``input_path``'s folder); ``input_path`` also puts the
-    mocap windows on a Tyrex input's time base (its ``gyroscope.txt``'s first timestamp)."""
+@dataclass(frozen=True)
+class ReferenceSource:
+    """A parsed reference file: one ``reference`` (small JSON, CSV) or the ``walks`` of a
+    mocap-truth.json, from which ``select`` picks one (picklable, for validate's process pool)."""
+
+    path: str
+    reference: BiasReference | None = None
+    walks: dict | None = None
+
+    def select(self, walk: str | None = None, input_path=None) -> BiasReference:
+        """The reference for the input at ``input_path`` (a mocap walk: ``walk``, or the name of the
+        input's folder; a small file: itself, and ``walk`` is an error)."""
+        p = Path(self.path)
+        if self.walks is None:
+            if walk is not None:
+                raise InputFormatError(p, f"--reference-walk {walk!r} given, but the file has no 'walks' "
+                                          "(it is not a mocap-truth.json)")
+            assert self.reference is not None
+            return self.reference
+        return _read_mocap(p, self.walks, walk, input_path)
+
+
+def open_reference_file(path) -> ReferenceSource:
+    """Read and check ``path`` (see the module docstring) without choosing a mocap walk yet."""
     p = Path(path)
     try:
         raw = p.read_bytes()
@@ -134,31 +154,30 @@ def read_reference_file(path, *, walk: str | None = None, input_path=None) -> Bi
     if not text.strip():
         raise InputFormatError(p, "the reference file is empty")
     if p.suffix.lower() == ".json" or text.lstrip().startswith(("{", "[")):
-        return _read_json(p, text, walk, input_path)
-    return _read_csv(p, text)
+        try:
+            doc = json.loads(text)
+        except json.JSONDecodeError as err:
+            raise InputFormatError(p, f"not valid JSON: {err.msg} (column {err.colno})", line=err.lineno) from None
+        if not isinstance(doc, dict):
+            raise InputFormatError(p, "expected a JSON object with bias_deg_s (or a mocap-truth.json with walks)")
+        if "walks" in doc:
+            if not isinstance(doc["walks"], dict) or not doc["walks"]:
+                raise InputFormatError(p, "'walks' must be a non-empty object of walk name -> entry")
+            return ReferenceSource(str(p), walks=doc["walks"])
+        return ReferenceSource(str(p), reference=_read_small_json(p, doc))
+    return ReferenceSource(str(p), reference=_read_csv(p, text))
+
+
+def read_reference_file(path, *, walk: str | None = None, input_path=None) -> BiasReference:
+    """The ground truth in ``path`` (see the module docstring). ``walk`` picks the entry of a
+    ``mocap-truth.json`` (default: the name of ``input_path``'s folder); ``input_path`` also puts the
+    mocap windows on a Tyrex input's time base (its ``gyroscope.txt``'s first timestamp)."""
+    return open_reference_file(path).select(walk, input_path)
 
 
 # --- JSON -------------------------------------------------------------------------------------------
 
-def _read_json(p: Path, text: str, walk, input_path) -> BiasReference:
-    try:
-        doc = json.loads(text)
-    except json.JSONDecodeError as err:
-        raise InputFormatError(p, f"not valid JSON: {err.msg} (column {err.colno})", line=err.lineno) from None
-    if not isinstance(doc, dict):
-        raise InputFormatError(p, "expected a JSON object with bias_deg_s (or a mocap-truth.json with walks)")
-    if "walks" in doc:
-        return _read_mocap(p, doc, walk, input_path)
-    if walk is not None:
-        raise InputFormatError(p, f"--reference-walk {walk!r} given, but the file has no 'walks' "
-                                  "(it is not a mocap-truth.json)")
-    return _read_small_json(p, doc)
-
-
-def _read_mocap(p: Path, doc: dict, walk, input_path) -> BiasReference:
-    walks = doc["walks"]
-    if not isinstance(walks, dict) or not walks:
-        raise InputFormatError(p, "'walks' must be a non-empty object of walk name -> entry")
+def _read_mocap(p: Path, walks: dict, walk, input_path) -> BiasReference:
     name = walk if walk is not None else tyrex_walk_name(input_path)
     if name is None:
         raise InputFormatError(p, "a mocap-truth.json holds several walks: name one with --reference-walk NAME")
