@@ -8,7 +8,7 @@ import tty
 import numpy as np
 import pytest
 
-from drivers.clock import VirtualClock
+from drivers.clock import SystemClock, VirtualClock
 from drivers.emul.serial_witmotion import EmulatedWitMotion, uart_resample
 from drivers.errors import DeviceError
 from drivers.feed import ArrayFeed
@@ -386,4 +386,22 @@ def test_unlock_lapses_after_10_s_and_writes_need_it():
         emu._command(wm.REG_SAVE, wm.SAVE_REBOOT)
         assert emu.saves == 1 and emu.power_cycles == 1 and emu.rate_hz == 50 and not emu.unlocked
     finally:
+        emu.stop()
+
+
+def test_probe_finds_a_silent_module_by_its_register_replies():
+    """RRATE 'none' (0x0D) saved in flash: no stream at all, only the replies to the probe's reads.
+    Real time: with nothing streaming, nothing would pace a virtual clock against the reader."""
+    clock = SystemClock()
+    emu = _emu(clock, baud=115200)
+    emu.flash[wm.REG_RRATE] = 0x0D
+    emu.power_cycle()
+    src = WitMotionSource("emu", emu.port, clock=clock)
+    try:
+        assert emu.rate_hz == 0
+        src.open()
+        assert src.info.extra["baud_probed"] == 115200 and src.info.extra["registers"]["RRATE"] == 0x0D
+        assert src.rate_hz is None and emu.cycles_sent == 0
+    finally:
+        src.close()
         emu.stop()

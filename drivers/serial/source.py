@@ -200,11 +200,18 @@ class WitMotionSource(SerialStreamSource):
         self._pending = []
 
     def _packets_at(self, baud: int, window_s: float) -> bool:
-        """Port at ``baud``: do PROBE_PACKETS checksummed packets arrive within ``window_s``?"""
+        """Port at ``baud``: do PROBE_PACKETS checksummed packets arrive within ``window_s``?
+
+        A register read is sent at the start and half-way (the SDK's AutoScanSensor sends WitReadReg
+        twice per rate): a module whose RRATE is 'none' or 'single' answers only those."""
         self._set_host_baud(baud)
         ok0 = self.stats.frames_ok
-        self.write(wm.command(wm.REG_READ, wm.REG_RSW))  # answered even when RRATE is 'none'
-        return self._wait(lambda: self.stats.frames_ok - ok0 >= self.PROBE_PACKETS, window_s)
+        enough = lambda: self.stats.frames_ok - ok0 >= self.PROBE_PACKETS  # noqa: E731
+        for _ in range(2):
+            self.write(wm.command(wm.REG_READ, wm.REG_RSW))
+            if self._wait(enough, 0.5 * window_s):
+                return True
+        return False
 
     def _find_baud(self) -> None:
         if not self.probe:
