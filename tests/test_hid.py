@@ -194,6 +194,20 @@ def test_switch_time_axis_follows_the_report_cadence_not_the_timer(interval_s, t
     assert (t[-1] - t[0]) / ((len(t) - 1) * true_dt) == pytest.approx(1.0, abs=0.01)
 
 
+@pytest.mark.parametrize("bus", ["usb", "bt"])
+def test_switch_single_lost_reports_counted_under_arrival_jitter(bus):
+    # every 37th report lost on the way: the timer jump locates each one; with the 8 ms USB poll
+    # jitter the host gap alone (22-38 ms for two 15 ms reports) could not tell them reliably
+    src = open_emu("switch-pro", const_feed((0, 0, 0.3), (0, 0, G0)), lose_every=37, bus=bus)
+    samples = read_n(src, 3000)
+    lost = src.emulator.reports_lost
+    assert lost >= 20
+    assert src.stats.dropped_samples == 3 * lost == sum(s.dropped_before for s in samples)
+    t = np.array([s.t_s for s in samples])
+    gaps = np.diff(t)[[i - 1 for i, s in enumerate(samples) if s.dropped_before][1:]]
+    assert np.allclose(gaps, 4 * 0.005, rtol=0.03)  # the three lost samples + one period
+
+
 @pytest.mark.parametrize("name,kw,wrap_s", [
     ("ds4", {"timestamp_start": 0xF000}, 65536 * 16 / 3 * 1e-6),
     ("dualsense", {"timestamp_start": (1 << 32) - 3_000_000}, None),

@@ -28,7 +28,7 @@ __all__ = ["open_emulated_hid", "make_emulated_pad"]
 
 _EMULATOR_KW = {"answer", "calibration", "factory_cal", "user_cal", "timestamp_start", "timer_start", "temp_raw",
                 "report_interval_s", "usb_poll_s", "timer_tick_s", "bus", "dongle", "pad_connected",
-                "corrupt_crc_every", "blank_calibration_reads"}
+                "corrupt_crc_every", "blank_calibration_reads", "lose_every"}
 
 
 def make_emulated_pad(name: str, feed: SensorFeed, clock: Clock, **kw: Any):

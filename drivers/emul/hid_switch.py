@@ -54,10 +54,12 @@ class EmulatedSwitchPro(FakeHidDevice):
     def __init__(self, feed: SensorFeed, clock: Clock | None = None, *, answer: bool = True,
                  factory_cal: tuple[int, ...] = SWITCH_FACTORY_CAL, user_cal: tuple[int, ...] | None = None,
                  timer_start: int = 0xF0, report_interval_s: float = 0.015, usb_poll_s: float | None = None,
-                 timer_tick_s: float = 0.004, bus: str = "usb") -> None:
+                 timer_tick_s: float = 0.004, bus: str = "usb", lose_every: int = 0) -> None:
         if bus not in ("usb", "bt"):
             raise ValueError(f"Switch emulator: bus must be 'usb' or 'bt', not {bus!r}")
         self.bus = bus
+        self.lose_every = lose_every  # every Nth 0x30 report is lost on the way (radio, USB errors)
+        self.reports_lost = 0
         self.report_len = 49 if bus == "bt" else 64
         if usb_poll_s is None:
             usb_poll_s = 0.0 if bus == "bt" else 0.008
@@ -121,6 +123,9 @@ class EmulatedSwitchPro(FakeHidDevice):
         if self.report_mode == 0x3F:
             return bytes([0x3F, 0x00, 0x00, 0x08, 0x00, 0x80, 0x00, 0x80, 0x00, 0x80, 0x00, 0x80])
         if self.report_mode != 0x30:
+            return None
+        if self.lose_every and k % self.lose_every == 0:
+            self.reports_lost += 1
             return None
         rep = self._header(0x30, t_dev_s)
         samples = []

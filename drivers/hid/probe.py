@@ -16,7 +16,7 @@ from ..clock import Clock
 from ..errors import BackendUnavailableError, DeviceError
 from .ids import pad_for_vid_pid
 from .source import HidPadSource, bus_from
-from .transport import HidapiTransport
+from .transport import HidapiTransport, import_hid
 
 __all__ = ["calibration_note"]
 
@@ -33,8 +33,6 @@ def calibration_note(entry: dict, *, device: Any = None, clock: Clock | None = N
                        bluetooth=bluetooth)
     try:
         if device is None:
-            from .transport import import_hid  # noqa: PLC0415
-
             device = import_hid("hidraw" if bluetooth else "hid").device()
         src.transport = HidapiTransport(device, src.name)
         src.transport.open(path=entry.get("path"), vendor_id=pad.vendor_id, product_id=pad.product_id)

@@ -176,11 +176,13 @@ class SwitchReportDecoder:
         host_reports = host_gap_s / self.report_period_s
         reports = delta_ticks / kappa
         wrap_reports = 256.0 / kappa
-        if host_reports + 1.0 >= wrap_reports:  # the host gap is long enough to hide whole wraps
-            reports += math.floor((host_reports + 1.0 - reports) / wrap_reports) * wrap_reports
+        # slack for the arrival jitter (USB polls: up to 8 ms late, ~0.53 of a 15 ms report)
+        slack = 0.6
+        if host_reports + slack >= wrap_reports:  # the host gap is long enough to hide whole wraps
+            reports += math.floor((host_reports + slack - reports) / wrap_reports) * wrap_reports
         if reports <= 1.5:  # hid-nintendo: dropped_threshold = avg_delta * 3 / 2
             return 0
-        if reports > host_reports + 1.0:
+        if reports > host_reports + slack:
             return 0  # no time for those losses on the host: a corrupt timer, not a gap
         return max(0, round(reports) - 1)
 
