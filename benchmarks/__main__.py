@@ -17,92 +17,27 @@ from .accuracy import SIM_CONTEXTS, print_sim_table, sim_table
 
 DEG = math.pi / 180.0
 SHARED = Path(__file__).resolve().parents[2] / "shared" / "data" / "real"
-TYREX = SHARED / "tyrex-attitude-smartphones" / "android"
-TYREX_REF_DPS = np.array([0.696, 0.030, 4.211])  # SOURCE.md: mean of the two static recordings
-TYREX_ANDROID_DPS = np.array([0.487, -0.228, 3.945])
 
 
-def _tyrex_inwalk(folder: Path) -> dict:
-    """The in-walk batch reference for one Tyrex walk (the phone's own hard iron removed)."""
-    from .inwalk import inwalk_reference
+def mocap_section(jobs: int = 2) -> None:
+    """The 20 Tyrex walks against their motion-capture bias (benchmarks/mocap.py; alone:
+    ``python -m benchmarks.mocap``)."""
+    from .mocap import MOCAP_TRUTH, mocap_rows, table_lines
 
-    gy = np.loadtxt(folder / "gyroscope.txt")
-    ac = np.loadtxt(folder / "accelerometer.txt")
-    mg = np.loadtxt(folder / "magnetometer.txt")
-    t = gy[:, 0]
-    ok = (t >= max(ac[0, 0], mg[0, 0])) & (t <= min(ac[-1, 0], mg[-1, 0]))
-    t = t[ok]
-    f = np.column_stack([np.interp(t, ac[:, 0], ac[:, i]) for i in (1, 2, 3)])
-    m_cal = mg[:, 1:4] - mg[:, 4:7]
-    m = np.column_stack([np.interp(t, mg[:, 0], m_cal[:, i]) for i in range(3)])
-    return inwalk_reference(t, gy[ok, 1:4], f, m, b0_rad_s=TYREX_REF_DPS * DEG)
-
-
-def tyrex_table() -> None:
-    from app.io import load_recording
-    from estimator.calibrator import run_calibrator
-
-    if not TYREX.exists():
-        print(f"(Tyrex data not found at {TYREX})")
+    if not MOCAP_TRUTH.is_file():
+        print(f"(Tyrex motion-capture truth not found at {MOCAP_TRUTH})")
         return
-    print("\nReal Tyrex Nexus 5 walks, from zero bias: RMS over the last 60 s vs the static reference (deg/s),"
-          " and the last-60-s mean against the in-walk batch reference")
-    print(f"{'walk':12s} | {'gyrocal x':>9s}{'y':>7s}{'z':>7s} | {'android x':>9s}{'y':>7s}{'z':>7s} | "
-          f"{'in-walk x':>9s}{'y':>7s}{'z':>7s} | {'gyrocal-in-walk x':>17s}{'y':>7s}{'z':>7s} | samples/s")
-    andr = np.abs(TYREX_ANDROID_DPS - TYREX_REF_DPS)
-    md("**Real Tyrex Nexus 5 walks** (raw gyro with a ~4.2 deg/s z bias, raw magnetometer with ~420 uT hard "
-       "iron; from zero bias): RMS over each walk's last 60 s against the same phone's static reference "
-       "(taken 10-65 min before the walks), deg/s. Android = the phone's own stored estimate. The walks have "
-       "no static period, so the last columns compare gyrocal's mean over the last 60 s with an *in-walk* "
-       "reference: a batch fit of a constant bias that keeps the stride-averaged specific force vertical and "
-       "the field constant (`benchmarks/inwalk.py`; no Kalman filter, no pseudo-velocity; about +-0.1-0.2 "
-       "deg/s, the +- given is its bootstrap and window spread).")
-    md()
-    md("| walk | gyrocal x | y | z | Android x | y | z | in-walk reference x / y / z | gyrocal - in-walk x / y / z |")
-    md("|---|---|---|---|---|---|---|---|---|")
-    diffs, refs = [], []
-    for name in ("Texting", "Phoning", "Swinging", "FrontPocket", "BackPocket"):
-        folder = TYREX / f"Thibaud_Nexus5_NoDist_{name}"
-        rec = load_recording(folder)
-        t0 = time.perf_counter()
-        out = run_calibrator(rec.t_s, rec.gyro_rad_s, rec.accel_m_s2, rec.mag_uT)
-        sps = len(rec) / (time.perf_counter() - t0)
-        t = np.array([o.t_s for o in out])
-        b = np.array([o.gyro_bias_rad_s for o in out]) / DEG
-        last = b[t > t[-1] - 60]
-        rms = np.sqrt(np.mean((last - TYREX_REF_DPS) ** 2, axis=0))
-        iw = _tyrex_inwalk(folder)
-        ref, sd = iw["bias_rad_s"] / DEG, iw["sd_rad_s"] / DEG
-        d = last.mean(axis=0) - ref
-        diffs.append(d)
-        refs.append(ref)
-        print(f"{name:12s} | {rms[0]:9.3f}{rms[1]:7.3f}{rms[2]:7.3f} | {andr[0]:9.3f}{andr[1]:7.3f}{andr[2]:7.3f} | "
-              f"{ref[0]:9.3f}{ref[1]:7.3f}{ref[2]:7.3f} | {d[0]:+17.3f}{d[1]:+7.3f}{d[2]:+7.3f} | {sps:9.0f}")
-        md(f"| {name} | " + " | ".join(("**%.3f**" if rms[i] < andr[i] else "%.3f") % rms[i] for i in range(3))
-           + " | " + " | ".join(f"{andr[i]:.3f}" for i in range(3)) + " | "
-           + " / ".join(f"{ref[i]:+.2f}+-{sd[i]:.2f}" for i in range(3)) + " | "
-           + " / ".join(f"{d[i]:+.2f}" for i in range(3)) + " |")
-    md()
-    off = np.mean(refs, axis=0) - TYREX_REF_DPS
-    ours, andr_iw = np.abs(diffs), np.abs(TYREX_ANDROID_DPS - np.array(refs))
-
-    def trip(v):
-        return " / ".join(f"{x:.2f}" for x in v)
-
-    print(f"in-walk reference minus the static reference, mean over the walks: {off[0]:+.2f} / {off[1]:+.2f} / "
-          f"{off[2]:+.2f} deg/s; |gyrocal - in-walk| mean {trip(ours.mean(0))}, worst {trip(ours.max(0))}; "
-          f"|Android - in-walk| mean {trip(andr_iw.mean(0))}, worst {trip(andr_iw.max(0))}")
-    md(f"The in-walk reference sits {off[0]:+.2f} / {off[1]:+.2f} / {off[2]:+.2f} deg/s (x / y / z, mean over "
-       f"the walks) from the static one. Against it, gyrocal is off by {trip(ours.mean(0))} deg/s on average "
-       f"(worst {trip(ours.max(0))}; the fit's own +- is in the table); Android's stored estimate "
-       f"by {trip(andr_iw.mean(0))} (worst {trip(andr_iw.max(0))}).")
-    md()
+    print("\nReal Tyrex walks against motion capture: RMS over the last 60 s (deg/s, x/y/z)")
+    txt, lines = table_lines(mocap_rows(jobs=jobs))
+    print("\n".join(txt))
+    for line in lines:
+        md(line)
 
 
 def real_recordings():
-    """(label, path, reference_rad_s) for every shared real recording with a reference: the Tyrex
-    walks against the same phone's static recordings, the others against their own static periods
-    (found by the reference detector, as `gyrocal validate` does)."""
+    """(label, path, reference_rad_s) for every shared real recording with a reference in its own
+    static periods (found by the reference detector, as `gyrocal validate` does). The Tyrex walks have
+    none: they are scored against motion capture (``mocap_section``)."""
     from app.io import load_recording
     from estimator.reference import detect_static_periods, reference_bias
 
@@ -114,16 +49,7 @@ def real_recordings():
         means = [reference_bias(rec.t_s, rec.gyro_rad_s, a, b)[0] for a, b in periods]
         return np.average(means, axis=0, weights=w)
 
-    out = []
-    if TYREX.exists():
-        refs = []
-        for name in ("calib_gyr_Nexus5_d1", "calib_acc_Nexus5_d1"):
-            r = own_reference(load_recording(TYREX / name))
-            if r is not None:
-                refs.append(r)
-        ref = np.mean(refs, axis=0)
-        for name in ("Texting", "Phoning", "Swinging", "FrontPocket", "BackPocket"):
-            out.append((f"tyrex {name}", TYREX / f"Thibaud_Nexus5_NoDist_{name}", ref))
+    out = []  # the Tyrex walks are scored against motion capture in mocap_section
     others = [p for p in sorted(SHARED.glob("xio-*/*")) + sorted(SHARED.glob("mobgap-*/*/*/*.csv"))
               if p.is_dir() or p.suffix.lower() == ".csv"]
     for p in others:
@@ -347,7 +273,7 @@ def main() -> None:
     md()
     if not args.quick:
         extra_seeds_table(dur)
-    tyrex_table()
+    mocap_section()
     anchors_table()
     speed_table()
     decoder_table()
