@@ -22,6 +22,7 @@ Pure and deterministic: numpy and math only, no I/O, no clocks, no random number
 
 from __future__ import annotations
 
+import collections
 import math
 from dataclasses import dataclass, field
 
@@ -29,6 +30,7 @@ import numpy as np
 
 from .alignment import level_only
 from .earth import DEG, earth_rate_n_rad_s, normal_gravity_m_s2
+from .constraints import EpochView, Observation, default_constraints
 from .eskf import ErrorStateFilter
 from .layout import N_STATES, SL
 from .magcal import HardIronCollector
@@ -40,6 +42,7 @@ __all__ = ["CalibratorConfig", "Calibrator", "run_calibrator", "SCALE_MODES"]
 
 NAN3 = (math.nan, math.nan, math.nan)
 SCALE_MODES = ("off", "consider", "learn")
+_WINDOW_BY_STATE = {"static": "anchor", "quasi_static": "anchor", "walking": "stride", "high_dynamics": "free"}
 
 
 @dataclass(frozen=True)
@@ -99,13 +102,16 @@ class CalibratorConfig:
     accel_when_walking: bool = False
     accel_when_dynamic: bool = True
     mag_sigma_uT: float = 3.0
-    mag_min_arc_spread: float = 0.12        # heading diversity needed before the hard-iron fit
+    mag_max_dev: float = 0.25               # refuse when |B| or the dip is off by more than this share
+    mag_min_arc_spread: float = 0.06        # heading diversity needed before the hard-iron fit
     mag_mode: str = "heading"               # "vector" (3-D field) or "heading" (east component only)
     mag_persist_alpha: float = 0.3          # EMA weight of the normalised heading innovation (~1 s)
     mag_persist_max: float = 1.3            # |EMA| above this (3 sigma of a white sequence): disturbed
     mag_persist_max_s: float = 3.0          # longer than this it is the filter's heading, not the field
     # evaluation before publishing
-    publish_sigma_dps: float = 0.05
+    publish_sigma_dps: float = 0.067          # 3 sigma within 0.2 deg/s
+    publish_stable_s: float = 20.0
+    publish_stable_k: float = 1.0
     publish_nis_max: float = 3.0
     scale_learning_bias_sigma_dps: float = 0.15
     # saved calibration used as prior (rad/s), optional
@@ -150,7 +156,7 @@ class Calibrator:
         self._t_epoch_end: float | None = None
         self._initialized = False
         self._last_t: float | None = None
-        self._nominal_dt: float | None = None
+        self.nominal_dt: float | None = None
         self._dts: list[float] = []
         self.n_epochs = 0
         self.n_samples = 0
@@ -197,7 +203,7 @@ class Calibrator:
         # sample belongs to it, so the epoch is out as soon as that sample is in, without waiting
         # for the next one (which a device sending 8 samples per frame delivers 40 ms later). The
         # rule looks at each sample's time only, so the result does not depend on the chunking.
-        half = 0.5 * self._nominal_dt
+        half = 0.5 * self.nominal_dt
         while i < n:
             end_t = self._t_epoch_end
             j = int(np.searchsorted(t, end_t - half, side="left"))
@@ -227,8 +233,8 @@ class Calibrator:
         head = int(np.searchsorted(t, t[0] + 0.25, side="right"))
         dts = np.diff(t[: max(head, 2)])
         dts = dts[dts > 0]
-        self._nominal_dt = float(np.median(dts)) if dts.size else 0.01
-        rate = 1.0 / self._nominal_dt
+        self.nominal_dt = float(np.median(dts)) if dts.size else 0.01
+        rate = 1.0 / self.nominal_dt
         f0 = data[: max(1, head), 4:7].mean(axis=0)
         C_nb = level_only(f0)
         self.q_nb = dcm_to_quat(C_nb)
@@ -272,24 +278,24 @@ class Calibrator:
         self.mag_collector = HardIronCollector(min_arc_spread=cfg.mag_min_arc_spread,
                                                latitude_deg=cfg.latitude_deg)
         self._t_epoch_end = float(t[0]) + cfg.epoch_s
-        self._last_t = float(t[0]) - self._nominal_dt
+        self._last_t = float(t[0]) - self.nominal_dt
         self._window_t0 = float(t[0])
         self._window_kind = "none"
-        self._epoch_counter = 0
+        self.epoch_counter = 0
         self._v_sum = np.zeros(3)
         self._v_sq = np.zeros(3)
         self._v_n = 0
-        self._v_std = 0.5
+        self.window_velocity_std_m_s = 0.5
         self._nis_ema = 1.0
         self._published = [False, False, False]
+        self._bias_hist: collections.deque = collections.deque()
         self._published_bias = list(NAN3)
         self._scale_learning = False
         self._t0 = float(t[0])
         self._yaw_rate_ema = 0.0
-        self._mag_ok_ema = 1.0
-        self._mag_nu_ema = 0.0
-        self._mag_persist_t0 = None
         self.n_mag_resets = 0
+        self._records: list[UpdateRecord] = []
+        self.constraints = default_constraints()
         self._ep_acc = None
         self._pending_mag = None
         self._last_motion = None
@@ -300,7 +306,7 @@ class Calibrator:
     def _process_epoch(self, blk: np.ndarray) -> CalibrationState:
         cfg = self.cfg
         self.n_epochs += 1
-        self._epoch_counter += 1
+        self.epoch_counter += 1
         records: list[UpdateRecord] = []
         active: list[str] = []
         ep, mag_sample, q_at_mag = self._mechanize(blk)
@@ -317,7 +323,7 @@ class Calibrator:
         else:
             acc.dt += ep.dt; acc.C += ep.C; acc.Cw += ep.Cw; acc.Cf += ep.Cf; acc.fn += ep.fn
             acc.yaw_rad += ep.yaw_rad
-        if self._epoch_counter % cfg.filter_every != 0:
+        if self.epoch_counter % cfg.filter_every != 0:
             return self._state_out(t_end, self._last_motion, (), ())
         self._ep_acc = None
         ep = acc
@@ -334,120 +340,18 @@ class Calibrator:
             a = min(1.0, ep.dt / cfg.turn_rate_tau_s)
             self._yaw_rate_ema += a * (ep.yaw_rad / ep.dt - self._yaw_rate_ema)
 
-        def apply(name, z, H, R, gate=True, why="ok"):
-            dx, rec = self.kf.update(t_end, name, z, H, R, gate=gate, reason_if_ok=why)
-            records.append(rec)
-            if dx is not None:
-                self._inject(dx)
-                if name not in active:
-                    active.append(name)
-                r = rec.nis / max(1, rec.dof)
-                self._nis_ema += 0.05 * (min(r, 20.0) - self._nis_ema)
-            return dx is not None
-
-        state = ms.state
-        I3 = np.eye(3)
-
-        # ---- level 1: windows (stride / anchor) ----------------------------------------
-        window_kind = {"static": "anchor", "quasi_static": "anchor", "walking": "stride",
-                       "high_dynamics": "free"}[state]
+        # ---- constraints: each builds its z, H, R (constraints.py); applied in order -----------
+        window_kind = _WINDOW_BY_STATE[ms.state]
         if window_kind != self._window_kind:
-            self._start_window(window_kind, t_end)
-        elapsed = t_end - self._window_t0
-        if window_kind == "stride" and cfg.use_stride and ms.stride_period_s > 0:
-            if elapsed >= ms.stride_period_s - 0.5 * self._nominal_dt:
-                z, H = self._displacement_obs(elapsed)
-                sig = cfg.stride_sigma_m + cfg.stride_periodicity_gain_m * (1.0 - ms.periodicity) + 0.02 * elapsed
-                apply("stride", z, H, np.full(3, sig**2))
-                self._start_window("stride", t_end)
-        elif window_kind == "free" and elapsed >= cfg.free_window_s:
-            z, H = self._displacement_obs(elapsed)
-            sig = cfg.free_sigma_m + cfg.free_sigma_rate_m_s * elapsed
-            apply("pseudo_position", z, H, np.full(3, sig**2))
-            self._start_window("free", t_end)
-        elif window_kind == "anchor":
-            z, H = self._displacement_obs(0.0)  # r = anchor (v_walk is held at zero)
-            sig = 0.005 if state == "static" else 0.01 + 0.05 * ms.accel_std_m_s2
-            apply("pseudo_position", z, H, np.full(3, sig**2))
-            if elapsed > 10.0:
-                self._start_window("anchor", t_end)
-
-        # pseudo-velocity, R from the velocity variation seen over the last window
-        H = np.zeros((3, N_STATES))
-        H[:, SL.vel] = I3
-        if state in ("static", "quasi_static"):
-            z = -np.array(self.v_n)
-            sig = 0.01 if state == "static" else 0.02 + 0.1 * ms.accel_std_m_s2
-        else:
-            H[:, SL.v_walk] = -I3
-            z = -(np.array(self.v_n) - self.v_walk)
-            sig = 0.1 + cfg.pseudo_velocity_gain * self._v_std
-        if cfg.walk_pseudo_velocity or state in ("static", "quasi_static"):
-            apply("pseudo_velocity", z, H, np.full(3, sig**2))
-        # v_walk: zero when still; vertical zero when walking (flat floor)
-        if state in ("static", "quasi_static"):
-            H = np.zeros((3, N_STATES))
-            H[:, SL.v_walk] = I3
-            apply("walk_level", -self.v_walk, H, np.full(3, 0.02**2), gate=False)
-
-        # zero angular rate when lying still (beyond the paper)
-        if state == "static" and cfg.use_zero_rate:
-            w_meas = blk[:, 1:4].mean(axis=0)
-            w_true_b = C_nb.T @ self.w_ie_n
-            w_pred = w_true_b * (1.0 + self.sg) + self.bg
-            H = np.zeros((3, N_STATES))
-            H[:, SL.gyro_bias] = I3
-            H[:, SL.gyro_scale] = np.diag(w_true_b)
-            # white noise of the mean over this output epoch's samples (not the longer filter epoch)
-            noise = (cfg.gyro_arw_dps_sqrt_hz * DEG) ** 2 / max(blk.shape[0] * self._nominal_dt, 1e-3)
-            # a hand-held "still" device is not still: tremor and head/body sway are correlated
-            # over the last output epoch (0.1 s), so their spread does not average down with the
-            # number of samples; the per-axis spread of the raw rates enters R undivided (an upper
-            # bound that includes the sensor's white noise)
-            R = noise + blk[:, 1:4].var(axis=0) + (0.003 * DEG) ** 2
-            apply("zero_rate", w_meas - w_pred, H, R)
-
-        # ---- level 2: accelerometer ------------------------------------------------------
-        if state in ("static", "quasi_static") or (cfg.accel_when_walking and state == "walking") or (
-                cfg.accel_when_dynamic and state == "high_dynamics"):
-            f_b = blk[-1, 4:7]
-            sig_a = 0.05 + 0.3 * ms.accel_dev_m_s2 + cfg.accel_sigma_gain * ms.accel_std_m_s2
-            if cfg.accel_coupling == "tight":
-                g_n = np.array([0.0, 0.0, self.g])
-                f_pred = -C_nb.T @ g_n * (1.0 + self.sa) + self.ba
-                f_nom = -C_nb.T @ g_n
-                H = np.zeros((3, N_STATES))
-                H[:, SL.att] = -C_nb.T @ skew(g_n) * (1.0 + self.sa)[:, None]
-                H[:, SL.accel_bias] = I3
-                H[:, SL.accel_scale] = np.diag(f_nom)
-                apply("accel_tight", f_b - f_pred, H, np.full(3, sig_a**2))
-            else:
-                f_c = (f_b - self.ba) / (1.0 + self.sa)
-                d_acc_b = -f_c / np.linalg.norm(f_c)
-                u = C_nb @ d_acc_b
-                H = np.zeros((2, N_STATES))
-                H[0, SL.att.start + 1] = -1.0
-                H[1, SL.att.start + 0] = 1.0
-                sig_t = sig_a / self.g
-                apply("accel_loose", u[:2], H, np.full(2, sig_t**2))
-
-        # ---- level 2: magnetometer -------------------------------------------------------
-        if cfg.use_mag and mag_sample is not None:
-            C_at = quat_to_dcm(q_at_mag)
-            if not self.mag_ready:
-                self.mag_collector.add(t_end, mag_sample, C_at[2, :])
-                # output epochs that are multiples of 10 and filter epochs coincide every 3 s
-                if self._epoch_counter % 10 == 0:
-                    fit = self.mag_collector.fit()
-                    if fit is not None:
-                        self._init_mag(fit, mag_sample, C_at)
-            else:
-                ok = self._mag_update(mag_sample, C_at, t_end, apply, records)
-                self._mag_ok_ema += 0.02 * ((1.0 if ok else 0.0) - self._mag_ok_ema)
-                if self._mag_ok_ema < 0.3:
-                    # evaluated before use: a field model that the data keep rejecting is dropped
-                    # and learnt again from fresh data (heading uncertainty is widened again)
-                    self._drop_mag(t_end, records)
+            self.start_window(window_kind, t_end)
+        view = EpochView(t_end, ms, C_nb, blk, window_kind, t_end - self._window_t0, mag_sample, q_at_mag)
+        self._records = records
+        for c in self.constraints:
+            obs = c.observe(self, view)
+            if obs is None:
+                continue
+            c.after(self, view, self._apply(c.name, obs, t_end, records, active))
+        state = ms.state
 
         # ---- evaluation and publishing ------------------------------------------------------
         bg_sig = self.kf.sigma(SL.gyro_bias)
@@ -457,13 +361,56 @@ class Calibrator:
                 self.kf.consider[SL.gyro_scale] = False
             if cfg.accel_scale == "learn":
                 self.kf.consider[SL.accel_scale] = False
-        consistent = self._nis_ema < cfg.publish_nis_max
-        for ax in range(3):
-            if consistent and bg_sig[ax] < cfg.publish_sigma_dps * DEG and state != "high_dynamics":
-                self._published[ax] = True
-                self._published_bias[ax] = float(self.bg[ax])
+        self._evaluate(t_end, state, bg_sig)
         self._sigma_out = None
         return self._state_out(t_end, ms, tuple(active), tuple(records))
+
+    def _evaluate(self, t_s: float, state: str, bg_sig: np.ndarray) -> None:
+        """Evaluation before feedback: an axis is published when its sigma is small, the recent
+        innovations are consistent (NIS), and the estimates have stayed put: over the last
+        ``publish_stable_s`` it moved by less than ``publish_stable_k`` sigma (a sigma that is small
+        while the estimate still travels - a heading axis pulled in by a late magnetometer - is
+        not yet a calibration). Once published, an axis keeps its last evaluated value."""
+        cfg = self.cfg
+        hist = self._bias_hist
+        hist.append((t_s, self.bg.copy()))
+        while len(hist) > 2 and hist[1][0] <= t_s - cfg.publish_stable_s:
+            hist.popleft()
+        old_t, old_b = hist[0]
+        if t_s - old_t < cfg.publish_stable_s - 1.0 or state == "high_dynamics":
+            return
+        if not self._nis_ema < cfg.publish_nis_max:
+            return
+        moved = np.abs(self.bg - old_b)
+        # an axis that claims to be known (sigma below 0.5 deg/s) yet moved by several sigma shows
+        # the filter inconsistent: its correlated axes are not published either (a heading axis
+        # pulled in by a late magnetometer drags the axes that share the tilt with it)
+        if np.any((bg_sig < 0.5 * DEG) & (moved > 3.0 * bg_sig)):
+            return
+        for ax in range(3):
+            sig = float(bg_sig[ax])
+            if sig < cfg.publish_sigma_dps * DEG and moved[ax] < cfg.publish_stable_k * sig:
+                self._published[ax] = True
+                self._published_bias[ax] = float(self.bg[ax])
+
+    def _apply(self, name: str, obs: Observation, t_s: float, records: list, active: list) -> bool:
+        """Gate, update, record and inject one observation; True when it was accepted."""
+        if obs.reject is not None:
+            R = np.asarray(obs.R, float)
+            R_diag = tuple((R if R.ndim == 1 else np.diag(R)).tolist())
+            records.append(UpdateRecord(t_s, name, tuple(np.asarray(obs.z).tolist()), obs.innovation_var, obs.nis,
+                                        len(obs.z), R_diag, False, obs.reject))
+            return False
+        dx, rec = self.kf.update(t_s, name, obs.z, obs.H, obs.R, gate=obs.gate, reason_if_ok=obs.reason)
+        records.append(rec)
+        if dx is None:
+            return False
+        self._inject(dx)
+        if name not in active:
+            active.append(name)
+        r = rec.nis / max(1, rec.dof)
+        self._nis_ema += 0.05 * (min(r, 20.0) - self._nis_ema)
+        return True
 
     def _state_out(self, t_end, ms, active, records) -> CalibrationState:
         if self._sigma_out is None:  # P changes only in filter epochs (and gaps): cache between them
@@ -506,7 +453,7 @@ class Calibrator:
         vN, vE, vD = self.v_n
         rN, rE, rD = self.r_n
         last_t = self._last_t
-        nominal = self._nominal_dt
+        nominal = self.nominal_dt
         max_dt = 5.0 * nominal
         scale_g, scale_a = self._gyro_scale_on, self._accel_scale_on
         C0 = C1 = C2 = C3 = C4 = C5 = C6 = C7 = C8 = 0.0  # integral of C_nb dt (locals: faster than a list)
@@ -671,7 +618,8 @@ class Calibrator:
         self._Qrate = q
 
     # ------------------------------------------------------------------ constraints helpers
-    def _start_window(self, kind: str, t_s: float) -> None:
+    def start_window(self, kind: str, t_s: float) -> None:
+        """Start a constraint window: clone the position, restart the velocity statistics."""
         self.r_clone = np.array(self.r_n)
         self.kf.clone(SL.r_clone, SL.pos)
         self._window_kind = kind
@@ -679,21 +627,12 @@ class Calibrator:
         if self._v_n > 2:
             mean = self._v_sum / self._v_n
             var = np.maximum(self._v_sq / self._v_n - mean**2, 0.0)
-            self._v_std = float(np.sqrt(var[:2].sum()))
+            self.window_velocity_std_m_s = float(np.sqrt(var[:2].sum()))
         self._v_sum[:] = 0.0
         self._v_sq[:] = 0.0
         self._v_n = 0
 
-    def _displacement_obs(self, elapsed: float):
-        """z, H for r(t) - r_clone - v_walk * elapsed = 0."""
-        H = np.zeros((3, N_STATES))
-        H[:, SL.pos] = np.eye(3)
-        H[:, SL.r_clone] = -np.eye(3)
-        H[:, SL.v_walk] = -elapsed * np.eye(3)
-        z = -(np.array(self.r_n) - self.r_clone - self.v_walk * elapsed)
-        return z, H
-
-    def _init_mag(self, fit, m_b: np.ndarray, C_nb: np.ndarray) -> None:
+    def init_mag(self, fit, m_b: np.ndarray, C_nb: np.ndarray) -> None:
         """Start using the magnetometer: set hard iron and field, re-reference heading to magnetic
         north, forget the (meaningless so far) heading and its correlations."""
         self.hard_iron = fit.hard_iron_uT.copy()
@@ -721,12 +660,10 @@ class Calibrator:
         self.kf.consider[SL.mag_hard_iron] = False
         self.kf.consider[SL.mag_field] = False
         self.mag_ready = True
-        self._mag_ok_ema = 1.0
-        self._mag_nu_ema = 0.0
-        self._mag_persist_t0 = None
 
-    def _drop_mag(self, t_s: float, records: list) -> None:
-        records.append(UpdateRecord(t_s, "mag", (), (), math.nan, 0, (), False,
+    def drop_mag(self, t_s: float) -> None:
+        """Forget the field model (persistently refused) and learn the hard iron again."""
+        self._records.append(UpdateRecord(t_s, "mag", (), (), math.nan, 0, (), False,
                                     "mag model dropped: persistently rejected, relearning hard iron"))
         self.mag_ready = False
         self.mag_collector.clear()
@@ -749,54 +686,6 @@ class Calibrator:
         for sl in (SL.pos, SL.vel, SL.att, SL.v_walk, SL.r_clone):
             T[sl, sl] = Rz
         self.kf.transform(T)
-
-    def _mag_update(self, m_b, C_nb, t_s, apply, records: list) -> bool:
-        cfg = self.cfg
-        m_n = np.array([self.field_nd[0], 0.0, self.field_nd[1]])
-        m_pred = C_nb.T @ m_n + self.hard_iron
-        z = m_b - m_pred
-        # disturbance: norm and dip of the calibrated field against the learnt reference
-        mc = m_b - self.hard_iron
-        norm = float(np.linalg.norm(mc))
-        ref = float(np.linalg.norm(m_n))
-        dip = float(C_nb[2, :] @ mc) / max(norm, 1e-6)
-        d_norm = abs(norm - ref)
-        d_dip = abs(dip - self.field_nd[1] / max(ref, 1e-6)) * ref
-        sig = cfg.mag_sigma_uT + 1.0 * d_norm + 1.0 * d_dip
-        H = np.zeros((3, N_STATES))
-        H[:, SL.att] = C_nb.T @ skew(m_n)
-        H[:, SL.mag_hard_iron] = np.eye(3)
-        H[:, SL.mag_field] = C_nb.T[:, [0, 2]]
-        if d_norm > 0.25 * ref or d_dip > 0.25 * ref:
-            records.append(UpdateRecord(t_s, "mag", tuple(z.tolist()), (math.nan,) * 3, math.nan, 3,
-                                        (sig**2,) * 3, False,
-                                        f"mag disturbed: |B| off by {d_norm:.1f} uT, dip by {d_dip:.1f} uT"))
-            return False
-        if cfg.mag_mode == "heading":
-            # keep only the component that a heading error creates: east in the nav frame
-            zn = C_nb @ z
-            Hn = C_nb @ H
-            # persistence: a white innovation sequence has a zero-mean EMA of z / sqrt(S) with
-            # variance a / (2 - a); a field rotated horizontally by a local disturbance keeps norm
-            # and dip but gives same-signed innovations for as long as the walker is near it
-            h = Hn[1]
-            S = float(h @ self.kf.P @ h) + sig**2
-            a = cfg.mag_persist_alpha
-            self._mag_nu_ema += a * (float(zn[1]) / math.sqrt(S) - self._mag_nu_ema)
-            # a disturbance beside the path is walked past in a few seconds; an offset that stays
-            # longer is the filter's own heading error, which the updates must be allowed to correct
-            if not (a > 0 and abs(self._mag_nu_ema) > cfg.mag_persist_max):
-                self._mag_persist_t0 = None
-            elif self._mag_persist_t0 is None:
-                self._mag_persist_t0 = t_s
-            if self._mag_persist_t0 is not None and t_s - self._mag_persist_t0 <= cfg.mag_persist_max_s:
-                records.append(UpdateRecord(t_s, "mag", (float(zn[1]),), (S,), float(zn[1]) ** 2 / S, 1,
-                                            (sig**2,), False,
-                                            f"mag disturbed: persistent heading innovation "
-                                            f"(EMA {self._mag_nu_ema:+.2f} sigma)"))
-                return False
-            return apply("mag", zn[1:2], Hn[1:2], np.array([sig**2]))
-        return apply("mag", z, H, np.full(3, sig**2))
 
     # ------------------------------------------------------------------ closed-loop injection
     def _inject(self, dx: np.ndarray) -> None:

@@ -168,7 +168,8 @@ def test_covariance_stays_symmetric_positive_definite_and_replay_is_deterministi
 
 def test_static_device_learns_a_large_bias_with_zero_rate_updates():
     bias = np.array([8.0, -6.0, 9.0]) * DEG  # up to 10 deg/s without retuning
-    t, gyro, accel = static_arrays(20.0, bias_rad_s=bias)
+    # 25 s: an axis is published once its estimate has stayed put for 20 s (publish_stable_s)
+    t, gyro, accel = static_arrays(25.0, bias_rad_s=bias)
     rng = np.random.default_rng(1)
     gyro = gyro + rng.normal(0, 0.05 * DEG, gyro.shape)
     accel = accel + rng.normal(0, 0.01, accel.shape)
