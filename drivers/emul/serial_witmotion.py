@@ -3,9 +3,10 @@
 What is modelled (devices.md 14.1):
 
 * A factory unit: the flash holds RSW 0x1E (accel, gyro, angle, mag), RRATE 0x06 = 10 Hz, BAUD
-  0x02 = 9600, MAGTYPE 0x72 = 4 (WT901 datasheet 5.2.9/5.2.10: "0x06: 10Hz (default)", "0x02: 9600
-  (default)"; WT901 manual 2.4.2 "The default baud rate is 9600"). The registers load from flash at
-  power-up (:meth:`power_cycle`).
+  0x02 = 9600, MAGTYPE 0x72 = 4 (HWT905-TTL datasheet 5.2.9/5.2.10: "0x06:10Hz(default)",
+  "0x02:9600(default)"; WT901SDCL datasheet 6 "Baud rate: 4800, 9600 (default), ..."; WT901 manual
+  2.4.2 "The default return rate of the module is 10Hz ... The default baud rate is 9600"). The
+  registers load from flash at power-up (:meth:`power_cycle`).
 * The unlock key: configuration writes are ignored unless ``FF AA 69 88 B5`` came first (newer
   firmware; ``require_unlock=False`` for older units), and the unlock lapses 10 s later ("The serial
   port sending command must be completed within 10S, otherwise it will be automatically locked",

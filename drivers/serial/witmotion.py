@@ -20,8 +20,8 @@ Body frame = the module's printed axes (accel, gyro and mag share them). The mod
 clock in these packets, so times come from :class:`PacedTimestamper` (host arrival, smoothed).
 
 Configuration facts used by the source (:class:`drivers.serial.source.WitMotionSource`): factory
-units ship at 9600 baud and 10 Hz (WT901 datasheet 5.2.9 RRATE "0x06: 10Hz (default)", 5.2.10 BAUD
-"0x02: 9600 (default)"); RRATE 0x03, BAUD 0x04, SAVE 0x00 (value 0 = save to flash, 0xFF = reboot),
+units ship at 9600 baud and 10 Hz (HWT905-TTL datasheet 5.2.9 RRATE "0x06:10Hz(default)", 5.2.10
+BAUD "0x02:9600(default)"; WT901 manual 2.4.2); RRATE 0x03, BAUD 0x04, SAVE 0x00 (value 0 = save to flash, 0xFF = reboot),
 KEY 0x69 = 0xB588 unlocks writes on newer firmware (REG.h; wit_c_sdk.c WitWriteReg/WitSetUartBaud/
 WitSetOutputRate). The official examples find the baud rate by trying each one and keeping the one at
 which a valid packet arrives (Linux_C/normal/main.c and wit_c_sdk_normal.ino ``AutoScanSensor``: send
