@@ -94,8 +94,9 @@ def bias_plot_range(arrays: tuple[np.ndarray, ...], extra_levels=(), *, first_t_
     reference lines, the zero line) that must stay in view.
 
     Full view (every trace and band) for the first ``FULL_VIEW_S`` after ``first_t_s`` and while a
-    sigma is above ``FULL_VIEW_SIGMA_DPS``; then around the estimates of the last ``ZOOM_TAIL_S``,
-    each widened by its newest sigma capped at ``ZOOM_BAND_DPS``, at least ``ZOOM_MIN_SPAN_DPS``."""
+    sigma is above ``FULL_VIEW_SIGMA_DPS``; then around the estimates of the last ``ZOOM_TAIL_S``
+    (after those first seconds), each widened by its newest sigma capped at ``ZOOM_BAND_DPS``, at
+    least ``ZOOM_MIN_SPAN_DPS``."""
     t = arrays[0]
     v = np.vstack(arrays[1:4])
     lo_b, hi_b = np.vstack(arrays[4:10:2]), np.vstack(arrays[5:10:2])
@@ -104,7 +105,7 @@ def bias_plot_range(arrays: tuple[np.ndarray, ...], extra_levels=(), *, first_t_
     if not (t[-1] - first_t_s >= FULL_VIEW_S) or float(np.nanmax(sig_now)) > FULL_VIEW_SIGMA_DPS:
         lo, hi = float(np.nanmin(lo_b)), float(np.nanmax(hi_b))
     else:
-        tail = t >= t[-1] - ZOOM_TAIL_S
+        tail = t >= max(t[-1] - ZOOM_TAIL_S, first_t_s + FULL_VIEW_S)  # not the start's transient
         band = np.minimum(sig_now, ZOOM_BAND_DPS)
         lo = float(np.nanmin(v[:, tail].min(axis=1) - band))
         hi = float(np.nanmax(v[:, tail].max(axis=1) + band))
@@ -780,7 +781,7 @@ class BenchView:
             data=_placeholder(len(series)), series=tuple(series), bands=bands,
             title=title + (f" ({'; '.join(notes)})" if notes else ""),
             scales=self._bias_scales(), axes=(uplot.Axis(size=28), uplot.Axis(size=48)),
-            legend=uplot.Legend(show=False), height=215, padding=(4, 12, 0, 0), order=order)
+            legend=uplot.Legend(show=False), height=215, padding=(10, 12, 0, 0), order=order)
 
     def _bias_scales(self) -> dict:
         import viser.uplot as uplot

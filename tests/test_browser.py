@@ -1,9 +1,12 @@
 """The live view in a real (headless) browser: ``gyrocal demo`` as a subprocess, one Chromium page.
 
-Checks what a user sees: the status' bias values change, the zero-rate constraint (checkbox and the
-hidden ``#bench-state`` marker) is on while the simulated walker stands still at the start and goes
-off once it walks, the record button makes a growing file, and a screenshot is kept under
-``tests/artifacts/``. Launch flags and the "connected and rendered" conditions: ecosystem.md s. 3.
+Checks what a user sees: the bias values in the axis rows change, the zero-rate constraint (checkbox
+and the hidden ``#bench-state`` marker) is on while the simulated walker stands still at the start
+and goes off once it walks, the record button makes a growing file; and at 1280x800 and 1920x1080
+the first screen (no scrolling) holds the attitude, the per-axis states, the bias plot, the
+constraint strip and the link line, and they update. Screenshots are kept under ``tests/artifacts/``;
+``GYROCAL_README_SCREENSHOT=1`` also writes the README's ``docs/screenshot.png`` (1400x900).
+Launch flags and the "connected and rendered" conditions: ecosystem.md s. 3.
 """
 
 from __future__ import annotations
@@ -69,7 +72,7 @@ def wait_live(page, url: str) -> None:
 
     page.goto(url)
     expect(page.locator("canvas").first).to_be_attached(timeout=30000)
-    page.get_by_text(re.compile(r"samples/s")).first.wait_for(timeout=30000)
+    page.get_by_text(re.compile(r"samples/s")).first.wait_for(timeout=30000)  # the link line
     page.wait_for_function("() => Number(document.querySelector('#bench-state')?.dataset.tick) > 0",
                            timeout=30000)
     expect(page.locator(".uplot").first).to_be_visible(timeout=30000)
@@ -79,14 +82,22 @@ def marker(page) -> dict:
     return page.evaluate("() => Object.assign({}, document.querySelector('#bench-state')?.dataset || {})")
 
 
-BIAS_RE = re.compile(r"bias\s*\(deg/s\)\s*x\s*([+-]\d+\.\d+).*?y\s*([+-]\d+\.\d+).*?z\s*([+-]\d+\.\d+)", re.S)
+NUM_RE = re.compile(r"([+-]\d+\.\d{3}) ± (\d+\.\d{3})")
 
 
 def shown_bias(page):
-    """The bias triple in the visible status text (deg/s), or None before the first state."""
-    text = page.locator("#bench-state").locator("xpath=ancestor::*[contains(., 'samples/s')][1]").inner_text()
-    m = BIAS_RE.search(text)
-    return None if m is None else tuple(float(v) for v in m.groups())
+    """The bias triple shown in the axis rows (deg/s, as the text reads), or None before the first
+    state."""
+    rows = page.locator("#calibration .axis-state")
+    if rows.count() != 3:
+        return None
+    out = []
+    for k in range(3):
+        m = NUM_RE.search(rows.nth(k).inner_text())
+        if m is None:
+            return None
+        out.append(float(m.group(1)))
+    return tuple(out)
 
 
 def zero_rate_consistent(page, want: bool, motions: tuple[str, ...], timeout_s: float) -> bool:
@@ -160,6 +171,131 @@ def _demo_scenario(tmp_path):
                 page.wait_for_function("() => !document.querySelector('#bench-state')?.dataset.recording",
                                        timeout=10000)
                 page.screenshot(path=str(ARTIFACTS / "demo_view.png"))
+            finally:
+                ctx.close()
+    finally:
+        stop_demo(proc)
+    assert proc.returncode == 0, proc.stderr.read()[-2000:]
+
+
+# page side: where each part of the first screen is, and whether it is really visible there (the
+# point at its centre and near its corners hits it: not scrolled away, clipped or covered)
+_LAYOUT_JS = """() => {
+  const vis = (el) => { if (!el) return null; const r = el.getBoundingClientRect();
+    const pts = [[0.5, 0.5], [0.02, 0.05], [0.98, 0.95]];
+    const hit = pts.every(([fx, fy]) => { const e = document.elementFromPoint(r.left + fx * r.width, r.top + fy * r.height);
+      return !!e && (e === el || el.contains(e)); });
+    return {left: r.left, top: r.top, right: r.right, bottom: r.bottom, hit}; };
+  const plots = [...document.querySelectorAll('.uplot')];
+  const title = (u) => (u.querySelector('.u-title')?.textContent || '');
+  const bias = plots.find((u) => /bias|reference/i.test(title(u)));
+  const strip = plots.find((u) => u !== bias);
+  const rows = [...document.querySelectorAll('#calibration .axis-state')];
+  const scene = [...document.querySelectorAll('canvas')].filter((c) => !c.closest('.uplot'))
+    .sort((a, b) => b.width * b.height - a.width * a.height)[0];  // the 3-D view (not viser's 0x0 one)
+  const centre = document.elementFromPoint(window.innerWidth * 0.4, window.innerHeight * 0.5);
+  return {w: window.innerWidth, h: window.innerHeight, bias: vis(bias), biasTitle: bias ? title(bias) : '',
+          strip: vis(strip), link: vis(document.querySelector('#link-health')), rows: rows.map(vis),
+          states: rows.map((r) => r.dataset.state), t: document.querySelector('#calibration')?.dataset.t,
+          sceneAtCentre: !!scene && centre === scene,
+          biasPixels: bias ? bias.querySelector('canvas').toDataURL().length + ':' +
+                             bias.querySelector('canvas').toDataURL().slice(-64) : ''}; }"""
+
+
+def _scroll_panel_top(page) -> None:
+    page.evaluate("""() => { let e = document.querySelector('#calibration');
+                              for (; e; e = e.parentElement) if (e.scrollTop) e.scrollTop = 0; }""")
+
+
+def _first_screen(page):
+    """Assert that the first screen shows every part, fully, and return the page's layout."""
+    lay = page.evaluate(_LAYOUT_JS)
+    size = f"{lay['w']}x{lay['h']}"
+    assert lay["sceneAtCentre"], f"{size}: the 3-D attitude view is covered"
+    parts = {"bias plot": lay["bias"], "constraint strip": lay["strip"], "link line": lay["link"],
+             **{f"axis row {a}": r for a, r in zip("xyz", lay["rows"])}}
+    assert len(lay["rows"]) == 3, lay
+    for name, r in parts.items():
+        assert r is not None, f"{size}: no {name}"
+        assert 0 <= r["left"] and r["right"] <= lay["w"] and 0 <= r["top"] and r["bottom"] <= lay["h"], \
+            f"{size}: {name} outside the viewport: {r}"
+        assert r["hit"], f"{size}: {name} is hidden (scrolled away or covered): {r}"
+    assert set(lay["states"]) <= {"learning", "calibrated", "not observable"}, lay["states"]
+    return lay
+
+
+def _updates(page, lay0, timeout_s: float = 15.0) -> dict:
+    """Wait until the axis rows (device time, numbers) and the bias plot's pixels have changed."""
+    t_end = time.monotonic() + timeout_s
+    b0 = shown_bias(page)
+    while time.monotonic() < t_end:
+        time.sleep(0.5)
+        lay = page.evaluate(_LAYOUT_JS)
+        if (float(lay["t"]) > float(lay0["t"]) and lay["biasPixels"] != lay0["biasPixels"]
+                and shown_bias(page) != b0):
+            return lay
+    raise AssertionError(f"the first screen did not update in {timeout_s} s: {lay0['t']} -> {lay['t']}")
+
+
+def test_first_screen_at_two_sizes(tmp_path):
+    """1280x800 and 1920x1080: everything to watch on the first screen, updating; then the README
+    screenshot at 1400x900 with a reference marked during the standing start. One fresh retry, as
+    above."""
+    try:
+        _first_screen_scenario(tmp_path / "try1")
+    except AssertionError as first:
+        print(f"first attempt failed ({first!r}); retrying once with a fresh demo")
+        _first_screen_scenario(tmp_path / "try2")
+
+
+def _first_screen_scenario(tmp_path):
+    from playwright.sync_api import sync_playwright
+
+    sys.path.insert(0, str(ROOT))
+    from benchmarks.view_bench import dismiss_toasts
+
+    tmp_path.mkdir(parents=True, exist_ok=True)
+    ARTIFACTS.mkdir(parents=True, exist_ok=True)
+    proc, url = start_demo(tmp_path, "--duration", "150", "--still", "30")
+    try:
+        with sync_playwright() as p:
+            ctx, page = open_page(p, 1280, 800)
+            try:
+                wait_live(page, url)
+                # mark a reference while the walker stands still (the click scrolls the panel)
+                page.get_by_role("button", name="Start reference period").click()
+                t0 = float(marker(page)["t"] or 0.0)
+                page.wait_for_function(f"() => Number(document.querySelector('#bench-state')?.dataset.t) > {t0 + 3.0}",
+                                       timeout=20000)
+                page.get_by_role("button", name="End reference period").click()
+                page.wait_for_function("() => document.querySelector('#bench-state')?.dataset.reference",
+                                       timeout=10000)
+                assert float(marker(page)["t"]) < 28.0, "the reference period ran into the walk"
+                _scroll_panel_top(page)
+                dismiss_toasts(page)
+                # the reference switches the plot to the error against it
+                page.wait_for_function("() => [...document.querySelectorAll('.uplot .u-title')]"
+                                       ".some((e) => /^Error vs reference/.test(e.textContent))", timeout=10000)
+                for w, h in ((1280, 800), (1920, 1080)):
+                    page.set_viewport_size({"width": w, "height": h})
+                    time.sleep(1.0)
+                    _scroll_panel_top(page)
+                    lay = _first_screen(page)
+                    assert lay["biasTitle"].startswith("Error vs reference"), lay["biasTitle"]
+                    lay = _updates(page, lay)
+                    _first_screen(page)
+                    page.screenshot(path=str(ARTIFACTS / f"view_{w}x{h}.png"))
+                # the README's screenshot: walking, calibrated, zoomed on the error
+                page.set_viewport_size({"width": 1400, "height": 900})
+                page.wait_for_function("() => Number(document.querySelector('#bench-state')?.dataset.t) > 50",
+                                       timeout=90000)
+                _scroll_panel_top(page)
+                dismiss_toasts(page)
+                time.sleep(1.0)
+                _first_screen(page)
+                page.screenshot(path=str(ARTIFACTS / "view_1400x900.png"))
+                if os.environ.get("GYROCAL_README_SCREENSHOT") == "1":
+                    page.screenshot(path=str(ROOT / "docs" / "screenshot.png"))
             finally:
                 ctx.close()
     finally:

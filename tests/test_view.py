@@ -162,6 +162,11 @@ def test_bias_plot_zooms_after_the_first_seconds():
     assert lo <= -5.4 and hi >= 5.5  # full view: the whole band
     lo, hi = bias_plot_range(arr, first_t_s=0.0)
     assert -0.6 <= lo < -0.5 and 0.55 < hi <= 0.65  # around the estimates, bands of 0.03
+    # 15 s in, the estimate's start transient (x at 2 deg/s for 3 s) is not zoomed on
+    arr = list(arr)
+    arr[1] = np.where(t < 3.0, 2.0, arr[1])
+    lo, hi = bias_plot_range(tuple(a[t < 15.0] for a in arr), first_t_s=0.0)
+    assert 0.55 < hi <= 0.65
     # error vs reference: around zero, where 0.05 deg/s is at least a fifth of the height
     err = _band(t, (0.02, -0.01, 0.03), (0.03, 0.03, 0.04))
     lo, hi = bias_plot_range(err, (0.0,), first_t_s=0.0)
