@@ -182,10 +182,9 @@ def _read_mocap(p: Path, walks: dict, walk, input_path) -> BiasReference:
     if name is None:
         raise InputFormatError(p, "a mocap-truth.json holds several walks: name one with --reference-walk NAME")
     if name not in walks:
-        near = ", ".join(sorted(walks)[:3])
         how = "--reference-walk" if walk is not None else "the input folder's name"
-        raise InputFormatError(p, f"no walk {name!r} (from {how}) in the file; it has {len(walks)} walks "
-                                  f"({near}, ...): name one with --reference-walk NAME")
+        raise InputFormatError(p, f"no walk {name!r} (from {how}) among its {len(walks)} walks (e.g. "
+                                  f"{sorted(walks)[0]}): name one with --reference-walk NAME")
     e = walks[name]
     if not isinstance(e, dict):
         raise InputFormatError(p, f"walks[{name!r}] is not an object")
