@@ -393,9 +393,10 @@ def test_probe_finds_a_silent_module_by_its_register_replies():
     """RRATE 'none' (0x0D) saved in flash: no stream at all, only the replies to the probe's reads.
     Real time: with nothing streaming, nothing would pace a virtual clock against the reader."""
     clock = SystemClock()
-    emu = _emu(clock, baud=115200)
+    emu = EmulatedWitMotion(feed_const((0, 0, 0), (0, 0, G0)), clock, baud=115200)
     emu.flash[wm.REG_RRATE] = 0x0D
-    emu.power_cycle()
+    emu.power_cycle()  # before the UART thread starts: not one cycle goes out
+    emu.start()
     src = WitMotionSource("emu", emu.port, clock=clock)
     try:
         assert emu.rate_hz == 0
