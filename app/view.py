@@ -63,7 +63,7 @@ FULL_VIEW_S = 10.0    # the bias plot shows everything (sigma bands included) fo
 FULL_VIEW_SIGMA_DPS = 1.0  # ... and while any sigma is above this (start, after a reset)
 ZOOM_TAIL_S = 30.0    # then it zooms to the estimates of the last seconds
 ZOOM_BAND_DPS = 0.15  # ... with at most this much of each sigma band (wider bands run off the plot)
-ZOOM_MIN_SPAN_DPS = 0.25  # ... and at least this span (0.05 deg/s = a fifth of the height, or more)
+ZOOM_MIN_SPAN_DPS = 0.25  # ... and at least this span (0.05 deg/s at most a fifth of it: noise not blown up)
 LINK_RATE_S, LINK_BAD_S, LINK_STALL_S = 3.0, 10.0, 2.0  # link health: rate window, error memory, stall
 PLOT_WINDOWS = {"1 min": 60.0, "2 min": 120.0, "5 min": 300.0, "10 min": 600.0}
 PLOT_MODES = ("bias", "error vs reference")
