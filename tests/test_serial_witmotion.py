@@ -295,7 +295,7 @@ def test_probe_finds_the_module_rate_and_commands_at_a_wrong_rate_do_not_reach_i
         assert src.info.extra["baud_probed"] == module_baud and src.baud == module_baud
         assert emu.garbled_commands >= 1  # the register reads sent at 9600 (and ...) arrived as garbage
         assert emu.commands and all(c[0] == wm.REG_READ for c in emu.commands)  # reads only: no rate asked
-        assert src.stats.bytes_discarded > 0  # what came in at the wrong rates was discarded
+        assert src.info.extra["setup_bytes_discarded"] > 0  # what came in at the wrong rates was discarded
         assert len(read_n(src, 5)) >= 5
     finally:
         src.close()

@@ -314,7 +314,12 @@ class WitMotionSource(SerialStreamSource):
         dec._pending_drop = 0
         dec._acc = None
         self._pending = []
+        # the garbage read while probing and switching rates says nothing about the link: keep it
+        # in info, count the stream from here
+        self.info.extra["setup_bytes_discarded"] = self.stats.bytes_discarded
+        self.info.extra["setup_crc_errors"] = self.stats.crc_errors
         self.stats.dropped_samples = self.stats.samples = 0
+        self.stats.bytes_discarded = self.stats.crc_errors = 0
         self.info.extra["baud"] = self.baud
         self.info.gyro_range_dps, self.info.accel_range_g = 2000.0, 16.0
         self.info.odr_hz = self.rate_hz
