@@ -348,38 +348,36 @@ class ViewModel:
         for i, a in enumerate("xyz"):
             row = {"axis": a, "bias_dps": float(b[i]), "sigma_dps": float(sg[i])}
             if s.published[i]:
-                row.update(state="calibrated", why=f"published (σ below {publish_sigma_dps:g} deg/s, "
-                                                   "innovations consistent)")
+                row.update(state="calibrated", why=f"published: σ < {publish_sigma_dps:g}, innovations consistent")
             elif age < OBS_WINDOW_S or then_dps is None:
-                row.update(state="learning", why=f"σ {sg[i]:.3f} → {publish_sigma_dps:g} deg/s")
+                row.update(state="learning", why=f"σ {sg[i]:.3f} → target {publish_sigma_dps:g}")
             elif sg[i] < (1.0 - OBS_SHRINK) * then_dps[i]:
-                row.update(state="learning", why=f"σ {then_dps[i]:.3f} → {sg[i]:.3f} in {OBS_WINDOW_S:g} s "
-                                                 f"(target {publish_sigma_dps:g})")
+                row.update(state="learning", why=f"σ {then_dps[i]:.3f} → {sg[i]:.3f} in {OBS_WINDOW_S:g} s, "
+                                                 f"target {publish_sigma_dps:g}")
             elif sg[i] <= 2.0 * publish_sigma_dps:
-                row.update(state="learning", why=f"σ {sg[i]:.3f}, near the {publish_sigma_dps:g} deg/s target; "
-                                                 "waiting for consistent innovations")
+                row.update(state="learning", why=f"near the {publish_sigma_dps:g} target: waiting for "
+                                                 "consistent innovations")
             else:
                 if not used:
-                    why = f"no constraint used in the last {OBS_WINDOW_S:g} s"
+                    why = f"no constraint used in {OBS_WINDOW_S:g} s"
                 elif mostly_high:
-                    why = "mostly high dynamics: the constraints are off"
+                    why = "mostly high dynamics: constraints off"
                 elif abs(down[i]) > 0.9 and not used & {"mag", "zero_rate"}:
-                    why = ("about the vertical: only the magnetometer (heading) or lying still "
-                           "(zero rate) shows it")
+                    why = "about the vertical: needs the magnetometer or lying still"
                 else:
-                    why = f"σ has not shrunk in {OBS_WINDOW_S:g} s: this motion does not excite it"
-                row.update(state="not observable", why=f"{why} (σ {sg[i]:.3f} deg/s)")
+                    why = f"σ flat for {OBS_WINDOW_S:g} s: this motion does not excite it"
+                row.update(state="not observable", why=why)
             out.append(row)
         return out
 
     def link_health(self, pipe, now_s: float | None = None) -> dict[str, Any]:
-        """The link in one line: {"state": "ok"|"dropping"|"stalled"|"paused"|"finished"|"none",
-        "rate", "dropped", "crc", "latency_ms", "text"}. ``rate`` is samples/s over the last
+        """The link's health: {"state": "ok"|"dropping"|"stalled"|"paused"|"finished"|"none",
+        "rate", "dropped", "crc", "latency_ms", "text" (the numbers in one line), "device"}. ``rate`` is samples/s over the last
         ``LINK_RATE_S`` (host time); "dropping": dropped samples or CRC errors grew in the last
         ``LINK_BAD_S``; "stalled": no sample for ``LINK_STALL_S``."""
         if pipe is None:
             return {"state": "none", "rate": 0.0, "dropped": 0, "crc": 0, "latency_ms": math.nan,
-                    "text": "no device"}
+                    "text": "no device", "device": ""}
         now = time.monotonic() if now_s is None else now_s
         st, ls = pipe.stats, pipe.source.stats
         dropped = max(ls.dropped_samples, st.dropped_before)
@@ -407,10 +405,10 @@ class ViewModel:
         lat = st.last_latency_s
         lat_ms = lat * 1e3 if lat == lat else math.nan
         info = pipe.source.info
-        text = (f"{info.uri} · {rate:.0f} samples/s · dropped {dropped} · CRC errors {ls.crc_errors} · "
+        text = (f"{rate:.0f} samples/s · dropped {dropped} · CRC errors {ls.crc_errors} · "
                 f"latency {'-' if lat_ms != lat_ms else f'{lat_ms:.0f} ms'}")
         return {"state": state, "rate": rate, "dropped": dropped, "crc": ls.crc_errors, "latency_ms": lat_ms,
-                "text": text}
+                "text": text, "device": f"{info.uri} ({info.chip}, {info.driver})"}
 
     def timeline_arrays(self) -> tuple[np.ndarray, ...]:
         """(t, motion, zero_rate, ..., mag): one logic trace per row of ``TIMELINE_ROWS``.
@@ -682,7 +680,7 @@ class BenchView:
                 axes=(uplot.Axis(size=22, font="10px sans-serif"),
                       uplot.Axis(splits=tuple(k + 0.35 for k in range(len(TIMELINE_ROWS))), values=labels,
                                  size=72, font="10px sans-serif", gap=2)),
-                legend=uplot.Legend(show=False), height=135, padding=(6, 12, 0, 0))
+                legend=uplot.Legend(show=False), height=125, padding=(6, 12, 0, 0))
         if replay is not None:
             self._add_replay_panel(gui, replay)
         with gui.add_folder("Controls"):
@@ -781,7 +779,7 @@ class BenchView:
             data=_placeholder(len(series)), series=tuple(series), bands=bands,
             title=title + (f" ({'; '.join(notes)})" if notes else ""),
             scales=self._bias_scales(), axes=(uplot.Axis(size=28), uplot.Axis(size=48)),
-            legend=uplot.Legend(show=False), height=215, padding=(10, 12, 0, 0), order=order)
+            legend=uplot.Legend(show=False), height=200, padding=(10, 12, 0, 0), order=order)
 
     def _bias_scales(self) -> dict:
         import viser.uplot as uplot
@@ -948,33 +946,39 @@ class BenchView:
         if s is not None:
             using = " + ".join(TIMELINE_LABELS.get(c, c) for c in m.active) or "no constraint"
             head = f"<b>{html.escape(s.motion.replace('_', ' '))}</b> · t {s.t_s:.1f} s · using {html.escape(using)}"
+        one = "white-space:nowrap;overflow:hidden;text-overflow:ellipsis"  # one line each: a fixed height
         rows = []
         for i, a in enumerate(m.axis_states(self._publish_sigma_dps(), inj)):
             fg, bg = STATE_STYLE[a["state"]]
             num = "" if a["bias_dps"] != a["bias_dps"] else f"{a['bias_dps']:+.3f} ± {a['sigma_dps']:.3f}"
             why = "" if a["state"] == "calibrated" else (
-                f'<div style="font-size:11px;color:#666;margin:0 0 2px 18px;line-height:1.25">'
-                f"{html.escape(a['why'])}</div>")
+                f'<div class="why" title="{html.escape(a["why"])}" style="font-size:11px;color:#666;'
+                f'margin:-2px 0 1px 18px;line-height:1.3;{one}">{html.escape(a["why"])}</div>')
             rows.append(
                 f'<div class="axis-state" data-axis="{a["axis"]}" data-state="{a["state"]}" '
                 f'data-bias="{a["bias_dps"]:.5f}" data-sigma="{a["sigma_dps"]:.5f}">'
-                f'<div style="display:flex;align-items:center;gap:6px;line-height:1.6">'
+                f'<div style="display:flex;align-items:center;gap:6px;line-height:1.55">'
                 f'<b style="color:{AXIS_COLORS[i]};width:12px">{a["axis"]}</b>'
                 f'<span style="color:{fg};background:{bg};border-radius:4px;padding:0 6px;font-size:12px;'
                 f'font-weight:600">{a["state"]}</span>'
                 f'<span style="margin-left:auto;font-variant-numeric:tabular-nums">{num}</span></div>{why}</div>')
         link = self.model.link_health(self.pipe)
         rec = self.recorder
-        recording = f"recording {html.escape(Path(str(rec.path)).name)}" if rec is not None else "not recording"
-        lines = [f'<div style="font-size:12px;color:#444;margin-bottom:2px">{head}'
-                 f'<span style="float:right;color:#888">deg/s{", injected part removed" if any(inj) else ""}</span></div>',
+        recording = f"recording {Path(str(rec.path)).name}" if rec is not None else "not recording"
+        device = link["device"]
+        lines = [f'<div style="display:flex;gap:6px;font-size:12px;color:#444;margin-bottom:1px">'
+                 f'<span style="{one}">{head}</span><span style="margin-left:auto;color:#888;white-space:nowrap">'
+                 f'deg/s{", injected part removed" if any(inj) else ""}</span></div>',
                  *rows,
-                 f'<div id="link-health" data-state="{link["state"]}" style="font-size:12px;color:#444;margin-top:4px">'
-                 f'<span style="color:{LINK_COLORS[link["state"]]}">●</span> link {link["state"]} · '
-                 f'{html.escape(link["text"])} · {recording}</div>']
+                 f'<div id="link-health" data-state="{link["state"]}" style="font-size:12px;color:#444;'
+                 f'margin-top:3px;line-height:1.4">'
+                 f'<div style="{one}"><span style="color:{LINK_COLORS[link["state"]]}">●</span> link '
+                 f'{link["state"]} · {html.escape(link["text"])}</div>'
+                 f'<div style="{one}">{html.escape(device + " · " if device else "")}{html.escape(recording)}'
+                 '</div></div>']
         if self.error:
-            lines.append(f'<div style="font-size:12px;color:#b0001e;margin-top:2px"><b>error</b> '
-                         f'{html.escape(self.error)}</div>')
+            lines.append(f'<div title="{html.escape(self.error)}" style="font-size:12px;color:#b0001e;'
+                         f'margin-top:1px;{one}"><b>error</b> {html.escape(self.error)}</div>')
         t = f"{s.t_s:.4f}" if s is not None else ""
         return f'<div id="calibration" data-t="{t}" style="font-size:13px">{"".join(lines)}</div>'
 

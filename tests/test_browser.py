@@ -12,6 +12,7 @@ Launch flags and the "connected and rendered" conditions: ecosystem.md s. 3.
 from __future__ import annotations
 
 import json
+import math
 import os
 import re
 import signal
@@ -202,6 +203,12 @@ _LAYOUT_JS = """() => {
                              bias.querySelector('canvas').toDataURL().slice(-64) : ''}; }"""
 
 
+def dismiss_toasts(page) -> None:
+    """Close viser's "Software WebGL rendering detected" notification (it covers the scene)."""
+    page.evaluate("""() => { for (const el of document.querySelectorAll('.mantine-Notification-root, [role=alert]'))
+                               { const b = el.querySelector('button'); if (b) b.click(); else el.remove(); } }""")
+
+
 def _scroll_panel_top(page) -> None:
     page.evaluate("""() => { let e = document.querySelector('#calibration');
                               for (; e; e = e.parentElement) if (e.scrollTop) e.scrollTop = 0; }""")
@@ -251,9 +258,6 @@ def test_first_screen_at_two_sizes(tmp_path):
 def _first_screen_scenario(tmp_path):
     from playwright.sync_api import sync_playwright
 
-    sys.path.insert(0, str(ROOT))
-    from benchmarks.view_bench import dismiss_toasts
-
     tmp_path.mkdir(parents=True, exist_ok=True)
     ARTIFACTS.mkdir(parents=True, exist_ok=True)
     proc, url = start_demo(tmp_path, "--duration", "150", "--still", "30")
@@ -301,3 +305,45 @@ def _first_screen_scenario(tmp_path):
     finally:
         stop_demo(proc)
     assert proc.returncode == 0, proc.stderr.read()[-2000:]
+
+
+def test_first_screen_fits_with_every_reason_shown():
+    """The tallest first screen: all three axes not observable (a reason line each) and an error
+    line still leave the bias plot and the constraint strip on a 1280x800 screen. An in-process
+    view without a device, fed states whose sigma stays flat for 70 s."""
+    import numpy as np
+    from playwright.sync_api import sync_playwright
+
+    from app.view import BenchView
+    from estimator.types import CalibrationState, UpdateRecord
+
+    D = np.radians(1.0)
+    view = BenchView(None, port=0)
+    try:
+        for k in range(700):
+            t = 0.1 * k
+            rec = UpdateRecord(t, "pseudo_velocity", (0.1,), (0.2,), 0.5, 1, (0.01,), True, "ok")
+            view.model.push(CalibrationState(
+                t, (0.5 * D, -0.3 * D, 1.2 * D), (0.3 * D, 0.25 * D, 0.4 * D), (0.0,) * 3, (0.005,) * 3, (0.0,) * 3,
+                (1.0, 0.0, 0.0, 0.0), (0.0,) * 3, (0.0,) * 3, "walking", ("pseudo_velocity",), (False,) * 3,
+                (math.nan,) * 3, False, None, 1.1, (rec,)))
+        view.error = ("the device moved during the reference period (gyro std 0.85 deg/s > 0.5): it is not a "
+                      "bias reference; mark it again while holding the device still")
+        view.render(plot=True, text=True)
+        with sync_playwright() as p:
+            ctx, page = open_page(p, 1280, 800)
+            try:
+                page.goto(view.url)
+                page.wait_for_function("() => document.querySelectorAll('#calibration .axis-state').length == 3"
+                                       " && document.querySelectorAll('.uplot').length >= 2", timeout=30000)
+                time.sleep(1.0)
+                dismiss_toasts(page)
+                lay = _first_screen(page)
+                assert lay["states"] == ["not observable"] * 3
+                assert page.locator("#calibration .why").count() == 3
+                assert page.get_by_text(re.compile(r"^error the device moved")).first.is_visible()
+                page.screenshot(path=str(ARTIFACTS / "view_reasons_1280x800.png"))
+            finally:
+                ctx.close()
+    finally:
+        view.close()

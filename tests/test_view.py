@@ -204,7 +204,7 @@ def test_axis_states_from_published_and_sigma():
             assert [a["state"] for a in st] == ["learning"] * 3  # young run: learning
     st = {a["axis"]: a for a in m.axis_states()}
     assert st["x"]["state"] == "learning" and "0.05" in st["x"]["why"]  # 0.06 is near the target
-    assert st["y"]["state"] == "not observable" and "not shrunk" in st["y"]["why"]
+    assert st["y"]["state"] == "not observable" and "flat" in st["y"]["why"]
     assert st["z"]["state"] == "not observable" and "vertical" in st["z"]["why"]  # body z = down here
     assert st["z"]["sigma_dps"] == pytest.approx(0.4)
     m.push(fake_state(60.0, sigma=(0.04 * D, 0.3 * D, 0.4 * D), active=("mag",), published=(True, False, False)))
@@ -233,7 +233,7 @@ def test_link_health_rate_drops_and_stall():
     for k in range(30):  # 200 samples/s for 3 s, seen every 0.1 s
         st.samples = 20 * k
         h = m.link_health(pipe, now_s=100.0 + 0.1 * k)
-    assert h["state"] == "ok" and h["rate"] == pytest.approx(200.0, rel=0.05) and "emu:x" in h["text"]
+    assert h["state"] == "ok" and h["rate"] == pytest.approx(200.0, rel=0.05) and "emu:x" in h["device"]
     ls.crc_errors = 3
     st.samples += 20
     h = m.link_health(pipe, now_s=103.0)
