@@ -323,9 +323,10 @@ class ViewModel:
         "calibrated", "learning", "not observable".
 
         CalibrationState carries no observability reason, so the view derives it: "calibrated" is
-        the estimator's published flag; otherwise "learning" while the run is younger than
+        the estimator's published flag; otherwise "learning" while the sigma is below the publishing
+        threshold (the evaluation waits for consistent innovations), while the run is younger than
         ``OBS_WINDOW_S``, while the sigma shrank by at least ``OBS_SHRINK`` over that window, or while
-        it is within twice the publishing threshold; otherwise "not observable", with the reason
+        it is within twice the threshold; otherwise "not observable", with the reason
         read from the same states: no constraint used, mostly high dynamics, or the axis near the
         vertical without magnetometer or zero-rate updates (its bias only turns the heading)."""
         s = self.state
@@ -349,14 +350,16 @@ class ViewModel:
             row = {"axis": a, "bias_dps": float(b[i]), "sigma_dps": float(sg[i])}
             if s.published[i]:
                 row.update(state="calibrated", why=f"published: σ < {publish_sigma_dps:g}, innovations consistent")
+            elif sg[i] <= publish_sigma_dps:
+                row.update(state="learning", why=f"σ below the {publish_sigma_dps:g} target: waiting for "
+                                                 "consistent innovations")
             elif age < OBS_WINDOW_S or then_dps is None:
                 row.update(state="learning", why=f"σ {sg[i]:.3f} → target {publish_sigma_dps:g}")
             elif sg[i] < (1.0 - OBS_SHRINK) * then_dps[i]:
                 row.update(state="learning", why=f"σ {then_dps[i]:.3f} → {sg[i]:.3f} in {OBS_WINDOW_S:g} s, "
                                                  f"target {publish_sigma_dps:g}")
             elif sg[i] <= 2.0 * publish_sigma_dps:
-                row.update(state="learning", why=f"near the {publish_sigma_dps:g} target: waiting for "
-                                                 "consistent innovations")
+                row.update(state="learning", why=f"σ {sg[i]:.3f}, near the {publish_sigma_dps:g} target")
             else:
                 if not used:
                     why = f"no constraint used in {OBS_WINDOW_S:g} s"
@@ -671,7 +674,8 @@ class BenchView:
             row_colors = ("#7f7f7f", "#17becf", "#9467bd", "#8c564b", "#e377c2", "#bcbd22", "#ff7f0e",
                           "#2ca02c", "#d62728")
             tl_series = [uplot.Series(label="t [s]")] + [
-                uplot.Series(label=CONSTRAINT_LABELS.get(r, "motion (static..high)"), stroke=c, width=2)
+                uplot.Series(label=CONSTRAINT_LABELS.get(r, "motion (static..high)"), stroke=c, width=2,
+                             points={"show": False})
                 for r, c in zip(TIMELINE_ROWS, row_colors)]
             labels = tuple(TIMELINE_LABELS[r] for r in TIMELINE_ROWS)
             self.timeline = gui.add_uplot(

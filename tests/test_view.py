@@ -203,7 +203,10 @@ def test_axis_states_from_published_and_sigma():
             st = m.axis_states()
             assert [a["state"] for a in st] == ["learning"] * 3  # young run: learning
     st = {a["axis"]: a for a in m.axis_states()}
-    assert st["x"]["state"] == "learning" and "0.05" in st["x"]["why"]  # 0.06 is near the target
+    assert st["x"]["state"] == "learning" and "0.201 → 0.060 in 30 s" in st["x"]["why"]  # still shrinking
+    m.push(fake_state(59.95, sigma=(0.04 * D, 0.3 * D, 0.4 * D), active=("pseudo_velocity",)))
+    st = {a["axis"]: a for a in m.axis_states()}
+    assert st["x"]["state"] == "learning" and "waiting for consistent innovations" in st["x"]["why"]
     assert st["y"]["state"] == "not observable" and "flat" in st["y"]["why"]
     assert st["z"]["state"] == "not observable" and "vertical" in st["z"]["why"]  # body z = down here
     assert st["z"]["sigma_dps"] == pytest.approx(0.4)
@@ -217,6 +220,10 @@ def test_axis_states_from_published_and_sigma():
         m2.push(fake_state(k * 0.1, sigma=(0.3 * D,) * 3, active=()))
         m3.push(fake_state(k * 0.1, sigma=(0.3 * D,) * 3, motion="high_dynamics", active=("accel_loose",)))
     assert all("no constraint" in a["why"] for a in m2.axis_states())
+    m4 = ViewModel()
+    for k in range(600):  # flat just above the target: near it, not "not observable"
+        m4.push(fake_state(k * 0.1, sigma=(0.08 * D,) * 3, active=("pseudo_velocity",)))
+    assert all(a["state"] == "learning" and "near the 0.05" in a["why"] for a in m4.axis_states())
     assert all("high dynamics" in a["why"] for a in m3.axis_states())
 
 
