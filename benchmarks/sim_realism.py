@@ -21,6 +21,13 @@ the same number of simulated walks (``Realism.hard()``, 200 Hz, 120 s), it compa
   walking at the first sample).
 
 Each cell is the median over the walks, with the min-max range in brackets.
+
+With ``--innovations`` (on by default; ``--no-innovations`` to skip) it also runs the calibrator
+(``estimator.calibrator.run_calibrator``, default config) on every real walk, the hard simulated walks
+and the legacy ones (up to the stop: the final hand-held period is left out, the real walks have
+none), and compares the filter's innovation statistics per constraint: updates per minute, accepted
+fraction, median and 95th percentile of NIS per degree of freedom, and the fraction of epochs the
+calibrator's motion detector spends in each state.
 """
 
 from __future__ import annotations
@@ -111,6 +118,76 @@ def sim_metrics(context: str, seed: int, realism=None, duration_s: float = 120.0
     return out
 
 
+def innovation_metrics(t_s, gyro_rad_s, accel_m_s2, mag_uT) -> dict[str, object]:
+    """The calibrator's innovation statistics on one walk: per constraint (updates/min, accepted
+    fraction, NIS/dof median and 95th percentile) and the motion-state fractions of its epochs."""
+    from estimator.calibrator import run_calibrator
+
+    out = run_calibrator(t_s, gyro_rad_s, accel_m_s2, mag_uT)
+    minutes = float(t_s[-1] - t_s[0]) / 60.0
+    per: dict[str, list] = {}
+    for o in out:
+        for rec in o.records:
+            per.setdefault(rec.constraint, []).append((rec.accepted, rec.nis / max(rec.dof, 1)))
+    cons = {}
+    for name, v in per.items():
+        nis = np.array([x for _, x in v if np.isfinite(x)])
+        cons[name] = {"per_min": len(v) / minutes, "accepted": float(np.mean([a for a, _ in v])),
+                      "nis_med": float(np.median(nis)) if nis.size else float("nan"),
+                      "nis_p95": float(np.percentile(nis, 95)) if nis.size else float("nan")}
+    states = [o.motion for o in out]
+    frac = {m: float(np.mean([s == m for s in states])) for m in ("static", "quasi_static", "walking", "high_dynamics")}
+    return {"constraints": cons, "motion": frac}
+
+
+def _innov_real(folder: Path) -> dict:
+    from app.io.tyrex import read_tyrex_android
+
+    r = read_tyrex_android(folder)
+    return innovation_metrics(r.t_s, r.gyro_rad_s, r.accel_m_s2, r.mag_uT)
+
+
+def _innov_sim(context: str, seed: int, realism) -> dict:
+    from estimator.sim import simulate_walk
+
+    w = simulate_walk(context, 120.0, seed, rate_hz=200.0, final_static_s=10.0, realism=realism)
+    sel = w.t_s < w.static_start_s - 3.0
+    return innovation_metrics(w.t_s[sel], w.gyro_rad_s[sel], w.accel_m_s2[sel], w.mag_uT[sel])
+
+
+def _med(vals, fmt):
+    v = np.asarray([x for x in vals if np.isfinite(x)], float)
+    return "-" if v.size == 0 else f"{fmt.format(np.median(v))} [{fmt.format(v.min())}-{fmt.format(v.max())}]"
+
+
+def innovation_table(seeds_per_context: int | None = None) -> str:
+    """Markdown: the calibrator's innovation statistics, real vs hard vs legacy simulated walks."""
+    from estimator.sim import Realism
+
+    groups = _real_groups()
+    lines = []
+    for c in CONTEXTS:
+        folders = groups[c]["NoDist"] + groups[c]["Dist"]
+        n = seeds_per_context or len(folders)
+        cols = {"real": [_innov_real(d) for d in folders],
+                "sim hard": [_innov_sim(c, s, Realism.hard()) for s in range(1, n + 1)],
+                "sim legacy": [_innov_sim(c, s, Realism.legacy()) for s in range(1, n + 1)]}
+        lines.append(f"\n### {c}: calibrator innovations (real {len(cols['real'])} walks, simulated {n} each)\n")
+        lines.append("| constraint: statistic | " + " | ".join(cols) + " |")
+        lines.append("|---|" + "---|" * len(cols))
+        names = sorted({k for ms in cols.values() for m in ms for k in m["constraints"]})
+        for name in names:
+            for key, label, fmt in (("per_min", "updates/min", "{:.0f}"), ("accepted", "accepted", "{:.2f}"),
+                                    ("nis_med", "NIS/dof median", "{:.2f}"), ("nis_p95", "NIS/dof p95", "{:.1f}")):
+                cells = [_med([m["constraints"][name][key] if name in m["constraints"] else
+                               (0.0 if key == "per_min" else float("nan")) for m in ms], fmt) for ms in cols.values()]
+                lines.append(f"| {name}: {label} | " + " | ".join(cells) + " |")
+        for state in ("static", "quasi_static", "walking", "high_dynamics"):
+            cells = [_med([m["motion"][state] for m in ms], "{:.2f}") for ms in cols.values()]
+            lines.append(f"| epochs {state} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
 def _real_groups() -> dict[str, dict[str, list[Path]]]:
     from app.io.tyrex import context_from_name
 
@@ -172,14 +249,19 @@ def main(argv=None) -> int:
     ap.add_argument("--seeds", type=int, default=None, help="simulated walks per context (default: as many as real)")
     ap.add_argument("--legacy", action="store_true", help="compare the legacy simulator instead of the hard one")
     ap.add_argument("-o", "--out", default=str(OUT), help=f"markdown file to write (default {OUT})")
+    ap.add_argument("--no-innovations", dest="innovations", action="store_false",
+                    help="skip the calibrator innovation statistics (the slow part)")
     args = ap.parse_args(argv)
     from estimator.sim import Realism
 
     realism = Realism.legacy() if args.legacy else Realism.hard()
     table, _ = realism_table(args.seeds, realism)
     head = (f"# Simulated ({'legacy' if args.legacy else 'hard'}) vs real Tyrex walks\n\n"
-            "Median over the walks [min-max]. Generated by `python -m benchmarks.sim_realism`.\n")
+            "Median over the walks [min-max]. Generated by `python -m benchmarks.sim_realism`.\n\n"
+            "## Signals\n")
     text = head + table
+    if args.innovations:
+        text += "\n## Calibrator innovations\n" + innovation_table(args.seeds)
     print(text)
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)

@@ -213,7 +213,7 @@ def test_heel_strikes_put_power_above_3_hz(context):
     for a, b in ((3.0, 10.0), (10.0, 40.0)):
         p_on = _band_power(np.linalg.norm(on.f_b_m_s2[walking], axis=1), 200.0, a, b)
         p_off = _band_power(np.linalg.norm(off.f_b_m_s2[walking], axis=1), 200.0, a, b)
-        assert p_on > 10 * p_off and p_on > 0.02, (a, b, p_on, p_off)
+        assert p_on > 4 * p_off and p_on > 0.02, (a, b, p_on, p_off)
     g_on = _band_power(on.omega_ib_b_rad_s[walking, 0], 200.0, 3.0, 10.0)
     g_off = _band_power(off.omega_ib_b_rad_s[walking, 0], 200.0, 3.0, 10.0)
     assert g_on > 10 * g_off
@@ -296,3 +296,24 @@ def test_hard_walk_is_harder_than_legacy_everywhere():
     stand = h.t_s < 1.9
     assert np.degrees(h.gyro_rad_s[stand].std(axis=0)).min() > 2 * np.degrees(l_.gyro_rad_s[stand].std(axis=0)).min()
     assert len(h.pauses_s) >= 1 and np.abs(h.gyro_scale_error).min() >= 0.01
+
+
+def test_twisty_route_turns_as_often_as_the_tyrex_walks():
+    """The Tyrex walkers' heading rate is 23-45 deg/s RMS (2 s means); the legacy route's ~20."""
+    def heading_rate_rms(m):
+        g = m.gait
+        t = np.arange(g.t_start_s + g.ramp_s, g.t_stop_s - g.ramp_s, 0.01)
+        return float(np.degrees(np.sqrt(np.mean(np.gradient(m.heading(t), t) ** 2))))
+
+    r = LEGACY.with_(turns=True, pauses=True)
+    rms_twisty, rms_legacy = [], []
+    for seed in (1, 2, 3):
+        m, legacy = _motion("backpack", seed, r, duration=90.0), _motion("backpack", seed, LEGACY, duration=90.0)
+        rms_twisty.append(heading_rate_rms(m))
+        rms_legacy.append(heading_rate_rms(legacy))
+        ang = np.degrees(np.abs(m.turns[:, 2]))
+        assert len(m.turns) > 8 and np.all((ang >= 60.0) & (ang <= 180.0))
+        assert len(m.pauses) >= 1
+        for a, b, ramp in m.pauses:  # no turn while standing
+            assert not np.any((m.turns[:, 0] < b + ramp) & (m.turns[:, 0] + m.turns[:, 1] > a))
+    assert min(rms_twisty) > 30.0 and np.mean(rms_twisty) > 1.3 * np.mean(rms_legacy), (rms_twisty, rms_legacy)

@@ -135,6 +135,7 @@ class _Pose:
     wander_gain = 1.0  # pointing wander relative to the body (realism)
     heel_gain = 1.0  # fraction of the pelvis heel-strike jolt reaching the device (realism)
     ring_gain = (1.0, 1.0)  # (rotation, translation) gain of the post-strike ringing (realism)
+    heel_rot_gain = 1.0  # extra gain of the heel-strike rotation jolt (realism)
 
     def __call__(self, t: np.ndarray, e: np.ndarray, phi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         r_limb = self.limb(t, e, phi)
@@ -253,7 +254,8 @@ class PocketPose(_Pose):
     hand_held = False
     wander_gain = 0.3
     heel_gain = 2.0
-    ring_gain = (1.5, 1.8)
+    heel_rot_gain = 2.0
+    ring_gain = (2.2, 1.2)
 
     def __init__(self, rng: np.random.Generator) -> None:
         self.anchor = np.array([0.0, 0.10, 0.0])
@@ -397,8 +399,12 @@ class WalkMotion:
             self.poses["hold"].torso_bounce_m = self.bounce_m
             g.f_step_hz = float(uniform(q, r.cadence_hz))
             self.speed_m_s = float(uniform(q, r.speed_m_s))
+        if r.turns:
+            self.turns = np.zeros((0, 4))  # the twisty route replaces the legacy turns; pauses first
         if r.pauses:
             self._make_pauses(streams["pauses"], r)
+        if r.turns:
+            self._make_twisty_turns(streams["turns"], r)
         if r.sway:
             q = streams["sway"]
             self.sway = _BandSines(q, _split(uniform(q, r.sway_trunk_rms_deg), (1.0, 1.0, 0.3)), 0.05, 1.0, n=5, tilt=0.5)
@@ -457,6 +463,30 @@ class WalkMotion:
                     break
         self.pauses = tuple(sorted(pauses))
         g.pauses = self.pauses
+
+    def _make_twisty_turns(self, q: np.random.Generator, r: Realism):
+        """Turns as frequent as in the Tyrex walks: legs of ``turn_leg_s``, turns of ``turn_deg`` at
+        ``turn_rate_dps``, either way (never inside a pause)."""
+        g = self.gait
+        blocked = [(a - 1.5, b + r_ + 1.5) for a, b, r_ in self.pauses]
+        turns = []
+        t = g.t_start_s + g.ramp_s + float(uniform(q, r.turn_leg_s))
+        sign = q.choice([-1.0, 1.0])
+        while True:
+            ang = float(uniform(q, r.turn_deg)) * DEG
+            dur = ang / (float(uniform(q, r.turn_rate_dps)) * DEG)
+            if t + dur > g.t_stop_s - g.ramp_s - 1.0:
+                break
+            hit = [b for a, b in blocked if t < b and t + dur > a]
+            if hit:
+                t = max(hit) + float(q.uniform(0.5, 2.0))
+                continue
+            if q.uniform() < 0.5:
+                sign = -sign
+            dip = 0.15 + 0.25 * np.clip((ang / DEG - 90.0) / 90.0, 0.0, 1.0)
+            turns.append((t, dur, sign * ang, dip))
+            t += dur + float(uniform(q, r.turn_leg_s))
+        self.turns = np.array(turns).reshape(-1, 4)
 
     def _heel_jolt(self, t, e, phi):
         """Heel-strike jolts: a sharp vertical pulse and rotation at each strike, then a Gabor-shaped
@@ -631,7 +661,8 @@ class WalkMotion:
             extra = {"hand": lambda ps: 1.0 if ps.hand_held else 0.0,
                      "tremor": lambda ps: 1.0 if ps.hand_held else body,
                      "wander": lambda ps: ps.wander_gain, "heel": lambda ps: ps.heel_gain,
-                     "ring_r": lambda ps: ps.ring_gain[0], "ring_t": lambda ps: ps.ring_gain[1]}
+                     "ring_r": lambda ps: ps.ring_gain[0], "ring_t": lambda ps: ps.ring_gain[1],
+                     "heel_r": lambda ps: ps.heel_gain * ps.heel_rot_gain}
         xg = {k: np.empty(len(t)) for k in extra}
         for i, name in enumerate(self.pose_names):  # steady parts
             sel = (t >= edges[2 * i]) & (t < edges[2 * i + 1])
@@ -680,7 +711,7 @@ class WalkMotion:
         if self.heel is not None:
             hp, pr, hr, rr = self._heel_jolt(t, e, phi)
             p += xg["heel"][:, None] * hp + xg["ring_t"][:, None] * pr
-            rv += xg["heel"][:, None] * hr + xg["ring_r"][:, None] * rr
+            rv += xg["heel_r"][:, None] * hr + xg["ring_r"][:, None] * rr
         return p, c @ exp_so3(rv)
 
     def pose(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

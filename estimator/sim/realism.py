@@ -29,6 +29,9 @@ angle RMS values are totals over the axes (root-sum-square), rate RMS values per
   what fills the 3-40 Hz bands of the real walks' rate and specific force.
 - ``pauses``: the walker stops ``pauses_per_min`` times a minute of walking (at least once on walks
   longer than 40 s), ``pause_s`` long each, standing (sway applies), then walks on.
+- ``turns``: a route as twisty as the Tyrex walks (heading rate 23-45 deg/s RMS over 2 s, either way):
+  legs of ``turn_leg_s`` between turns of ``turn_deg`` at ``turn_rate_dps``, replacing the legacy route's
+  turns every 10-30 s. With gyro scale errors of 1-3 %, this is what makes the scale matter.
 - ``scale_errors``: gyro scale factor error ``gyro_scale`` per axis (random sign) and cross-axis
   sensitivity ``gyro_cross_axis`` per off-diagonal element (random sign): measured = (I + S + M) w.
 - ``accel_errors``: accelerometer bias ``accel_bias_m_s2``, scale ``accel_scale`` and cross-axis
@@ -57,7 +60,8 @@ __all__ = ["Realism", "SWITCHES"]
 Range = tuple[float, float]
 
 SWITCHES = ("sway", "pointing_wander", "gait_randomness", "heel_strike", "pauses", "scale_errors",
-            "accel_errors", "mag_disturbances")
+            "accel_errors", "mag_disturbances", "turns")
+"""The switches, in the order their random streams are spawned (new switches go at the end)."""
 
 
 @dataclass(frozen=True)
@@ -69,6 +73,7 @@ class Realism:
     gait_randomness: bool = False
     heel_strike: bool = False
     pauses: bool = False
+    turns: bool = False
     scale_errors: bool = False
     accel_errors: bool = False
     mag_disturbances: bool = False
@@ -99,6 +104,10 @@ class Realism:
     # --- pauses ---
     pauses_per_min: float = 0.7
     pause_s: Range = (2.0, 6.0)
+    # --- twisty route ---
+    turn_leg_s: Range = (1.5, 6.0)
+    turn_deg: Range = (60.0, 180.0)
+    turn_rate_dps: Range = (45.0, 90.0)
     # --- gyro scale and cross-axis ---
     gyro_scale: Range = (0.01, 0.03)
     gyro_cross_axis: Range = (0.0025, 0.0075)
@@ -108,7 +117,7 @@ class Realism:
     accel_cross_axis: Range = (0.001, 0.005)
     accel_noise_ug_sqrt_hz: Range = (150.0, 300.0)
     # --- magnetic disturbances ---
-    mag_sources_per_min: Range = (3.0, 6.0)
+    mag_sources_per_min: Range = (4.0, 7.0)
     mag_source_peak_uT: Range = (20.0, 400.0)
     mag_source_offset_m: Range = (0.5, 1.2)
 
