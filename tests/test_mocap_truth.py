@@ -112,8 +112,9 @@ def test_truth_options_that_do_not_fit_exit_2(sim_walk, tmp_path, capsys):
 
 # --- regression on shared walks: RMS over the last 60 s vs the truth, with honest margins ---------
 
-# Margin on top of the pass mark 0.10 + 2 unc (deg/s); the calibrator measured 0.00-0.11 below the
-# mark on these walks when this was written (make bench's mocap table); the lead tightens it later.
+# Margin on top of the pass mark 0.10 + 2 unc (deg/s). Measured while this was written, over three
+# calibrator versions: every axis of these walks 0.02-0.16 deg/s below the mark (tightest: Jakob
+# BackPocket z, 0.154 vs 0.178), coverage 1.00, no false publish. The lead tightens it later.
 MARGIN_DPS = 0.05
 REGRESSION_WALKS = ("Thibaud_Nexus5_NoDist_FrontPocket", "Guillaume_Nexus5_NoDist_Phoning",
                     "Jakob_Nexus5_NoDist_BackPocket")
