@@ -3,7 +3,25 @@
 devices.md section 2 (Linux ak8975.c, Zephyr icm20948_ak09916.c, SparkFun): WIA1/WIA2 0x48/0x09;
 ST1 0x10 (DRDY b0), HXL..HZH 0x11..0x16 s16 LE, ST2 0x18 (HOFL b3; reading it releases the data), so
 every read is one 9-byte burst ST1..ST2. CNTL2 0x31 continuous modes 10/20/50/100 Hz, CNTL3 0x32 SRST.
-0.15 uT/LSB, no ASA. Axes: diag(+1, -1, -1) relative to the ICM-20948 accel/gyro (Zephyr).
+0.15 uT/LSB, no ASA.
+
+Axes: the AK09916 die sits rotated 180 deg about x relative to the ICM-20948 accel/gyro, so
+mag = diag(+1, -1, -1) x IMU axes (an involution: the same matrix maps back). Sources, kept on purpose
+against the alternatives seen in flight stacks:
+
+* TDK ICM-20948 datasheet DS-000189, "Orientation of axes of sensitivity and polarity of rotation"
+  (the magnetometer's X along the accel X, its Y and Z opposite) -- quoted from the figure, not re-read
+  here (devices.md marks datasheet memory as unverified);
+* InvenSense's own compass mounting matrix, as written into the DMP by SparkFun
+  ``src/ICM_20948.cpp`` ``ICM_20948::initializeDMP``: CPASS_MTX_00 = +1, CPASS_MTX_11 = -1,
+  CPASS_MTX_22 = -1, all others 0 ("Value taken from InvenSense Nucleo example");
+* Zephyr ``drivers/sensor/tdk/icm20948/icm20948_ak09916.c`` (the same diag(1, -1, -1), "vendor
+  driver compass mounting matrix").
+
+PX4's ICM20948_AK09916 publishes a different mapping, and ArduPilot's ``AP_Compass_AK09916.cpp``
+(``AP_Compass_AK09916::_update``) applies none itself and leaves it to each board's ``ROTATION_*``;
+neither is used here. ``tests/test_i2c_axes.py`` rotates the device about each IMU axis and checks
+that the field turns the opposite way about the same axis in the driver's output.
 """
 
 from __future__ import annotations
@@ -20,7 +38,7 @@ __all__ = ["Ak09916", "decode_ak09916", "AK09916_MAT_BS"]
 REG = {"WIA1": 0x00, "WIA2": 0x01, "ST1": 0x10, "HXL": 0x11, "ST2": 0x18, "CNTL2": 0x31, "CNTL3": 0x32}
 MODES = {0x02: 10.0, 0x04: 20.0, 0x06: 50.0, 0x08: 100.0}
 LSB_UT = 0.15
-AK09916_MAT_BS = np.diag([1.0, -1.0, -1.0])
+AK09916_MAT_BS = np.diag([1.0, -1.0, -1.0])  # body (= ICM-20948 axes) <- chip; see the module docstring
 
 
 def decode_ak09916(block: bytes, mat_bs: np.ndarray = AK09916_MAT_BS) -> MagReading | None:
