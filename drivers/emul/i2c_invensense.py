@@ -152,7 +152,7 @@ class Icm20948Emulator(RegisterDevice):
     (4.5 kHz without), and the FIFO frame carries its latest sample: when the accel ODR is below the
     gyro's, consecutive frames repeat the same accel values (ArduPilot AP_InertialSensor_Invensensev2.cpp
     ``_accumulate_sensor_rate_sampling``: "the sensor gives us 9k samples/second. Every 2nd accel sample
-    is a duplicate"; PX4 reports the same); when it is above, accel samples are skipped.
+    is a duplicate"); when it is above, accel samples are skipped.
     ``accel_repeats`` counts the FIFO frames whose accel sample is a repeat."""
 
     name = "icm20948"

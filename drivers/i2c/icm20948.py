@@ -7,7 +7,7 @@ REG_BANK_SEL 0x7F (bank in bits 5:4) selects what every other address means. Rat
 FIFO rate: the FIFO is written at the gyro rate and each frame carries the accelerometer's latest
 sample, so an accel ODR below the gyro's repeats accel samples (ArduPilot
 AP_InertialSensor_Invensensev2.cpp ``_accumulate_sensor_rate_sampling``: gyro 9 kHz, accel 4.5 kHz,
-"Every 2nd accel sample is a duplicate"; PX4 sees the same duplicates). ArduPilot avoids it by running
+"Every 2nd accel sample is a duplicate"; issue 12 reports PX4 seeing the same, its source not re-read). ArduPilot avoids it by running
 both at the same rate (``start``/``_set_filter_and_scaling``: GYRO_SMPLRT_DIV = 0 with ACCEL_SMPLRT_DIV_1/2
 left at 0, both DLPFs on). Here the two are set equal where the two base clocks allow it
 ((1 + ACCEL_SMPLRT_DIV) / (1 + GYRO_SMPLRT_DIV) = 1125/1100 = 45/44, e.g. 25 Hz = 1100/44 = 1125/45),
