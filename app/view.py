@@ -15,8 +15,19 @@ constraint timeline and the walked path at ``plot_hz`` (<= 5 Hz): the browser re
 re-reads whole plot arrays, so those go slower than the scene. A slow browser costs frames, never
 samples. The server binds 127.0.0.1 unless another host is asked for explicitly.
 
+Layout. The first screen (1280x800 and up, no scrolling; tests/test_browser.py checks it) holds
+the 3-D attitude, then in the panel: the motion and constraints in use, one row per bias axis
+(calibrated / learning / not observable, with why: ``ViewModel.axis_states``), the link health
+line, the bias plot and the constraint strip. Every line of the top block is one line high
+(ellipsis, full text as a tooltip), so a long reason never pushes the plot down. The controls come
+next, then the full status and the NIS/R table in folders that start closed. The bias plot's y
+range is set by the server (``bias_plot_range``, ``hold_range``): everything for the first seconds,
+then around the estimates of the last half minute, so that 0.05 deg/s is seen; it shows the last
+1/2/5/10 min.
+
 Reference. A static reference (the gyro mean over a period the user held the device still) is
-drawn as dashed lines on the bias plot, and the status shows the estimate's error against it. Live,
+drawn as dashed lines on the bias plot, and the status shows the estimate's error against it; the
+first reference switches the plot to the error against it ("Plot" toggle). Live,
 the user marks it ("Start reference period" / "End reference period"); the period is also written to
 the recording in progress (``/annotations``), where ``gyrocal validate`` finds it. In a replay the
 recording's marked period, or else the detected final quasi-static period, is the reference.
