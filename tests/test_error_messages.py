@@ -47,3 +47,19 @@ def test_timestamp_errors_carry_no_numpy_repr(tmp_path, t_bad, kind):
     msg = str(exc.value)
     assert f"timestamp t={t_bad!r} {kind} (previous 1.5)" in msg
     assert "np." not in msg and "float64" not in msg
+
+
+@pytest.mark.parametrize("name, text, expected", [
+    ("ref.csv", "t,bias_x,bias_y,bias_z\n0,0,0,0\n2.5,0,0,0\n2.25,0,0,0\n",
+     "t must be strictly increasing (2.25 after 2.5)"),
+    ("ref.json", '{"t_s": [0, 2.5, 2.25], "bias_deg_s": [[0, 0, 0], [0, 0, 0], [0, 0, 0]]}',
+     "t_s must be strictly increasing: t_s[2] = 2.25 after 2.5"),
+])
+def test_reference_file_time_errors_print_numbers(tmp_path, name, text, expected):
+    from app.io.reference_file import read_reference_file
+
+    p = tmp_path / name
+    p.write_text(text)
+    with pytest.raises(InputFormatError) as exc:
+        read_reference_file(p)
+    assert expected in str(exc.value) and "np." not in str(exc.value)

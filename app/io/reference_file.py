@@ -245,8 +245,8 @@ def _read_small_json(p: Path, doc: dict) -> BiasReference:
             raise InputFormatError(p, f"{kb} has {bias.shape[0]} rows but t_s has {t.size} times")
         bad = np.nonzero(np.diff(t) <= 0)[0]
         if bad.size:
-            raise InputFormatError(p, f"t_s must be strictly increasing: t_s[{bad[0] + 1}] = {t[bad[0] + 1]!r} "
-                                      f"after {t[bad[0]]!r}")
+            raise InputFormatError(p, f"t_s must be strictly increasing: t_s[{bad[0] + 1}] = "
+                                      f"{float(t[bad[0] + 1])!r} after {float(t[bad[0]])!r}")
     else:
         bias = _triplet(p, doc[kb], kb) * scale_b
     sigma = np.zeros(3)
@@ -378,7 +378,8 @@ def _read_csv(p: Path, text: str) -> BiasReference:
     t = a[:, 0]
     bad = np.nonzero(np.diff(t) <= 0)[0]
     if bad.size:
-        raise InputFormatError(p, f"t must be strictly increasing ({t[bad[0] + 1]!r} after {t[bad[0]]!r})",
+        raise InputFormatError(p, f"t must be strictly increasing ({float(t[bad[0] + 1])!r} after "
+                                  f"{float(t[bad[0]])!r})",
                                line=row_lines[bad[0] + 1])
     if len(rows) == 1:
         return BiasReference(bias_rad_s=bias[0], sigma_rad_s=sigma[0], source=p.name, path=str(p))
