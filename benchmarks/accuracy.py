@@ -26,10 +26,11 @@ class SimScore:
 
 
 def score_sim(context: str, seed: int, duration_s: float = 180.0, config: CalibratorConfig | None = None,
-              inject_dps=INJECT_DPS, with_mag: bool = True) -> SimScore:
+              inject_dps=INJECT_DPS, with_mag: bool = True, realism=None) -> SimScore:
+    """``realism``: an ``estimator.sim.Realism`` (default legacy, the walks the README's table scores)."""
     from estimator.sim import simulate_walk
 
-    w = simulate_walk(context, duration_s, seed, with_mag=with_mag)
+    w = simulate_walk(context, duration_s, seed, with_mag=with_mag, realism=realism)
     inj = np.asarray(inject_dps) * DEG
     gyro = w.gyro_rad_s + inj
     t0 = time.perf_counter()
@@ -45,8 +46,9 @@ def score_sim(context: str, seed: int, duration_s: float = 180.0, config: Calibr
     return SimScore(context, seed, axes, len(w.t_s) / el, cov)
 
 
-def sim_table(seeds=(1, 2), duration_s: float = 180.0, config=None, contexts=SIM_CONTEXTS, with_mag=True):
-    rows = [score_sim(c, s, duration_s, config, with_mag=with_mag) for c in contexts for s in seeds]
+def sim_table(seeds=(1, 2), duration_s: float = 180.0, config=None, contexts=SIM_CONTEXTS, with_mag=True,
+              realism=None):
+    rows = [score_sim(c, s, duration_s, config, with_mag=with_mag, realism=realism) for c in contexts for s in seeds]
     return rows
 
 

@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -42,12 +43,46 @@ from benchmarks.inwalk import stride_period_s
 
 __all__ = ["walk_metrics", "real_metrics", "sim_metrics", "realism_table", "main"]
 
-TYREX = Path(__file__).resolve().parent.parent.parent / "shared" / "data" / "real" / "tyrex-attitude-smartphones" / "android"
+TYREX = Path(__file__).resolve().parents[2] / "shared" / "data" / "real" / "tyrex-attitude-smartphones" / "android"
 OUT = Path(__file__).resolve().parent / "out" / "sim_realism.md"
 BANDS_HZ = ((0.0, 0.5), (0.5, 3.0), (3.0, 10.0), (10.0, 40.0))
 CONTEXTS = ("hold", "ear", "dangling", "pocket")
 DEG = math.pi / 180.0
 SKIP_START_S = 8.0
+
+NOTES = """
+## Where the hard simulator still differs from the real walks
+
+- **Standing start.** The Tyrex walks have none: the phone moves from the first sample (rate std
+  2-72 deg/s per axis in the first 2 s). The hard start (sway, hand sway, 8-12 Hz tremor: 0.9-1.5
+  deg/s RMS of the rate norm, never `static` for the motion detector) follows the issue's sizes
+  from the posture literature; these walks cannot check it.
+- **Step band, 0.5-3 Hz.** The simulated specific force there is 2-7x the real one (hold, ear,
+  dangling) and the rate 2-4x (dangling, pocket); the highest-axis rate RMS of dangling and pocket
+  is 1.5-2x real. The base walk's limb amplitudes (torso surge 1-2 cm, arm swing 30-45 deg, thigh
+  25-35 deg) are larger than these walkers'. Harder rather than easier, and left alone because
+  `Realism.legacy()` must keep the base walk.
+- **Slow band, 0-0.5 Hz.** With `turns` the heading rate is 26-33 deg/s RMS (real 23-45), and the
+  0-0.5 Hz rate power is comparable except dangling (about 0.65x). The phone at the ear tilts less
+  slowly than on the real Phoning walks (force 0-0.5 Hz about 0.55x).
+- **3-40 Hz.** Heel strikes and the limb ringing after them give comparable 3-10 Hz power in every
+  context. In 10-40 Hz the simulated specific force is still up to a few times the real one for the
+  hand-held poses: there is no model of the sensor's own low-pass filter.
+- **Magnetic disturbances.** Every hard walk has dipole sources of Dist-walk size (max |m| deviation
+  and 5-95 % ranges of |m| and dip comparable to or larger than the Dist walks). On the real Dist
+  walks one disturbance lasts 2-13 s (the walker loops past the magnets); the simulated ones last
+  1-4 s each but are more frequent. There is no "clean" hard walk except with `mag_disturbances`
+  off (the legacy 5-20 uT Gaussian anomalies; NoDist walks show 5-10 uT of |m| range).
+- **Innovations.** Real and hard-simulated walks both never see a zero-rate update (legacy: about
+  3 per minute, the 2 s "convergence"); stride NIS/dof is about 2x real (gait randomness, pauses);
+  the hard walks' magnetometer acceptance (0.6-0.8) sits between NoDist (1.0) and Dist real walks
+  (0.55-0.65); 6-11 % quasi-static epochs (the pauses) against 0-2 % (the Tyrex walkers never
+  stop); the real hand-held walks are more often `high_dynamics` (46-48 % of epochs vs 28-43 %).
+- **Not modelled at all:** gyro g-sensitivity, scale-factor nonlinearity and its temperature
+  dependence, a gyro-accelerometer time offset, Android's timestamp jitter (the simulator's is
+  0.2 ms), the phone's own magnetic interference, the pose change at the start of a recording
+  (hand to ear on Phoning), and a backpack walk to compare with (Tyrex has none).
+"""
 
 
 def band_power(x: np.ndarray, rate_hz: float) -> list[float]:
@@ -188,6 +223,37 @@ def innovation_table(seeds_per_context: int | None = None) -> str:
     return "\n".join(lines) + "\n"
 
 
+def ablation_lines(contexts=("hold", "pocket"), seeds=(1, 2), duration_s: float = 180.0) -> str:
+    """Markdown: the calibrator's convergence with each realism switch alone (and all, and none), on
+    180 s walks with +3/-3/+3 deg/s injected (the accuracy benchmark's protocol)."""
+    from estimator.calibrator import run_calibrator
+    from estimator.scoring import score_estimates
+    from estimator.sim import SWITCHES, Realism, simulate_walk
+
+    inj = np.array([3.0, -3.0, 3.0]) * DEG
+    cases = [("none (legacy)", Realism.legacy())] + [(s, Realism.legacy().with_(**{s: True})) for s in SWITCHES]
+    cases.append(("all (hard)", Realism.hard()))
+    walks = [(c, s) for c in contexts for s in seeds]
+    lines = ["| switch on | " + " | ".join(f"{c} {s}" for c, s in walks) + " |", "|---|" + "---|" * len(walks)]
+    for label, r in cases:
+        cells = []
+        for c, seed in walks:
+            w = simulate_walk(c, duration_s, seed, realism=r)
+            out = run_calibrator(w.t_s, w.gyro_rad_s + inj, w.accel_m_s2, w.mag_uT)
+            t = np.array([o.t_s for o in out])
+            b = np.array([o.gyro_bias_rad_s for o in out])
+            truth = np.column_stack([np.interp(t, w.t_s, w.gyro_bias_rad_s[:, i]) for i in range(3)]) + inj
+            ax = score_estimates(t, b / DEG, truth / DEG, 0.2, t_end=w.static_start_s)
+            conv = [ax[a]["conv_time_s"] for a in "xyz"]
+            rms = [ax[a]["rms_after_conv"] for a in "xyz"]
+            worst_c = "never" if not all(np.isfinite(conv)) else f"{max(conv):.0f} s"
+            worst_r = max((x for x in rms if np.isfinite(x)), default=float("nan"))
+            cells.append(f"{worst_c} / {worst_r:.2f}")
+        lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    return ("Worst-axis convergence time (|error| < 0.2 deg/s for good, before the final rest) / worst-axis "
+            "RMS after convergence (deg/s), `estimator.calibrator` default config:\n\n" + "\n".join(lines) + "\n")
+
+
 def _real_groups() -> dict[str, dict[str, list[Path]]]:
     from app.io.tyrex import context_from_name
 
@@ -251,7 +317,12 @@ def main(argv=None) -> int:
     ap.add_argument("-o", "--out", default=str(OUT), help=f"markdown file to write (default {OUT})")
     ap.add_argument("--no-innovations", dest="innovations", action="store_false",
                     help="skip the calibrator innovation statistics (the slow part)")
+    ap.add_argument("--ablation", action="store_true",
+                    help="also the calibrator's convergence with each switch alone (hold, pocket; seeds 1, 2)")
     args = ap.parse_args(argv)
+    if not TYREX.is_dir():
+        print(f"sim_realism: {TYREX}: the Tyrex Android walks are not there", file=sys.stderr)
+        return 2
     from estimator.sim import Realism
 
     realism = Realism.legacy() if args.legacy else Realism.hard()
@@ -262,6 +333,9 @@ def main(argv=None) -> int:
     text = head + table
     if args.innovations:
         text += "\n## Calibrator innovations\n" + innovation_table(args.seeds)
+    if args.ablation:
+        text += "\n## What each switch costs the calibrator\n\n" + ablation_lines()
+    text += NOTES
     print(text)
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)

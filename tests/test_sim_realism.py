@@ -184,7 +184,8 @@ def test_gait_randomness_drifts_cadence_speed_and_bounce():
         m = _motion("hold", seed, r)
         g = m.gait
         t = np.arange(g.t_start_s + g.ramp_s + 1.0, g.t_stop_s - g.ramp_s - 1.0, 0.01)
-        t = t[np.all([np.abs(t - (t0 + 0.5 * d)) > 0.5 * d + 1.0 for t0, d, *_ in m.turns], axis=0)] if len(m.turns) else t
+        if len(m.turns):  # away from the turns (their speed dips are not the drift)
+            t = t[np.all([np.abs(t - (t0 + 0.5 * d)) > 0.5 * d + 1.0 for t0, d, *_ in m.turns], axis=0)]
         f = np.gradient(g.phase(t), t) / (2 * np.pi)
         cad_cv.append(f.std() / f.mean())
         v = m.speed(t)

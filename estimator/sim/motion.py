@@ -156,7 +156,7 @@ class HoldPose(_Pose):
     absorbs part of the body's bounce; the wrist adds 2-5 deg (peak to peak) step-synchronous wobble."""
 
     tremor_gain = 1.0
-    heel_gain = 0.35
+    heel_gain = 0.2
 
     def __init__(self, rng: np.random.Generator) -> None:
         self.anchor = np.array([0.0, 0.15, -0.50])  # right shoulder above the pelvis
@@ -191,7 +191,7 @@ class EarPose(_Pose):
 
     tremor_gain = 0.7
     wander_gain = 0.5
-    heel_gain = 0.6
+    heel_gain = 0.3
     ring_gain = (0.6, 1.0)
     head = None  # head turns and nods about the neck (realism): _BandSines, columns yaw, pitch
 
@@ -221,7 +221,7 @@ class DanglingPose(_Pose):
 
     tremor_gain = 0.5
     wander_gain = 0.7
-    heel_gain = 1.0
+    heel_gain = 0.7
     ring_gain = (1.2, 1.0)
 
     def __init__(self, rng: np.random.Generator) -> None:
@@ -407,8 +407,10 @@ class WalkMotion:
             self._make_twisty_turns(streams["turns"], r)
         if r.sway:
             q = streams["sway"]
-            self.sway = _BandSines(q, _split(uniform(q, r.sway_trunk_rms_deg), (1.0, 1.0, 0.3)), 0.05, 1.0, n=5, tilt=0.5)
-            self.hand_sway = _BandSines(q, _split(uniform(q, r.sway_hand_rms_deg), (1.0, 1.0, 1.0)), 0.2, 1.5, n=5, tilt=0.5)
+            self.sway = _BandSines(q, _split(uniform(q, r.sway_trunk_rms_deg), (1.0, 1.0, 0.3)), 0.05, 1.0,
+                                   n=5, tilt=0.5)
+            self.hand_sway = _BandSines(q, _split(uniform(q, r.sway_hand_rms_deg), (1.0, 1.0, 1.0)), 0.2, 1.5,
+                                        n=5, tilt=0.5)
             self.tremor = _BandSines(q, float(uniform(q, r.tremor_rate_rms_dps)) * DEG, 8.0, 12.0, n=4,
                                      of_rate=True)
         if r.pointing_wander:
@@ -435,7 +437,8 @@ class WalkMotion:
                 ring_sigma_s=float(uniform(q, r.ring_sigma_s)),
                 ring_w=w_ring,
                 ring_ph=q.uniform(0.0, TWO_PI, n_steps),
-                ring_m=ring_dir * (float(uniform(q, r.ring_m_s2)) * q.uniform(0.6, 1.4, n_steps) / w_ring ** 2)[:, None],
+                ring_m=ring_dir * (float(uniform(q, r.ring_m_s2)) * q.uniform(0.6, 1.4, n_steps)
+                                   / w_ring ** 2)[:, None],
                 ring_rad=ring_axes * (float(uniform(q, r.ring_deg)) * DEG * q.uniform(0.6, 1.4, n_steps))[:, None],
             )
 

@@ -11,7 +11,9 @@ transport rate,
 which is the mechanization a strapdown INS integrates. Sensor outputs are truth plus errors
 (bias = measured - true rate). Randomness flows only through generators spawned from ``seed``:
 motion, error values, noise and timing draw from independent streams, so ``SensorErrors.none()``
-gives exactly the same motion as the default errors.
+gives exactly the same motion as the default errors. ``realism`` (``Realism``, default legacy: the
+original walks bit for bit) adds the effects that make a walk as hard as a real one, each from its own
+stream spawned from the same seed.
 """
 
 from __future__ import annotations
