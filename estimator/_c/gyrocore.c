@@ -1,0 +1,353 @@
+/* gyrocal's compiled core: the per-sample strapdown mechanization with the epoch integrals, the
+ * covariance propagation P <- sym(Phi P Phi^T) + diag(Q), and the Kalman measurement update with
+ * Schmidt consider states. Each function is a line-by-line transcription of the Python reference
+ * (estimator/calibrator.py `Calibrator._mechanize`, `Calibrator._propagate`,
+ * estimator/eskf.py `ErrorStateFilter.update`), with the same operation order so that the
+ * mechanization gives the same bits and the matrix products agree to rounding (~1e-16 relative).
+ *
+ * Plain C99, no allocation, no globals, no I/O. Matrices are row-major, n x n doubles.
+ * Fused multiply-add contraction is switched off: x86-64's baseline has no FMA, but on aarch64
+ * GCC would otherwise contract a*b + c and the mechanization would no longer match Python's bits. */
+#if defined(__clang__)
+#pragma STDC FP_CONTRACT OFF
+#elif defined(__GNUC__)
+#pragma GCC optimize ("fp-contract=off")
+#endif
+
+#include <math.h>
+#include "gyrocore.h"
+
+/* ------------------------------------------------------------------ mechanization
+ * blk: n rows of 10 (t, gyro xyz rad/s, accel xyz m/s^2, mag xyz uT or NaN).
+ * par: bg[3] sg[3] ba[3] sa[3] w_ie_n[3] g nominal_dt scale_g scale_a        (19)
+ * st (in/out): q_nb[4] v_n[3] r_n[3] last_t                                  (11)
+ * out: C[9] W[9] F[9] fn[3] T yaw v_end[3] (before Coriolis) mag_row q_at_mag[4]  (41)
+ * gaps: the dt of each gap (dt > 5 nominal), in order; returns their number. */
+int gc_mechanize(const double *blk, int n, const double *par, double *st, double *out, double *gaps)
+{
+    const double bgx = par[0], bgy = par[1], bgz = par[2];
+    const double sgx = par[3], sgy = par[4], sgz = par[5];
+    const double bax = par[6], bay = par[7], baz = par[8];
+    const double sax = par[9], say = par[10], saz = par[11];
+    const double wN = par[12], wE = par[13], wD = par[14];
+    const double g = par[15], nominal = par[16];
+    const int scale_g = par[17] != 0.0, scale_a = par[18] != 0.0;
+    const double kgx = 1.0 / (1.0 + sgx), kgy = 1.0 / (1.0 + sgy), kgz = 1.0 / (1.0 + sgz);
+    const double kax = 1.0 / (1.0 + sax), kay = 1.0 / (1.0 + say), kaz = 1.0 / (1.0 + saz);
+    const double max_dt = 5.0 * nominal;
+    double w = st[0], x = st[1], y = st[2], z = st[3];
+    double vN = st[4], vE = st[5], vD = st[6];
+    double rN = st[7], rE = st[8], rD = st[9];
+    double last_t = st[10];
+    double C0 = 0, C1 = 0, C2 = 0, C3 = 0, C4 = 0, C5 = 0, C6 = 0, C7 = 0, C8 = 0;
+    double W0 = 0, W1 = 0, W2 = 0, W3 = 0, W4 = 0, W5 = 0, W6 = 0, W7 = 0, W8 = 0;
+    double F0 = 0, F1 = 0, F2 = 0, F3 = 0, F4 = 0, F5 = 0, F6 = 0, F7 = 0, F8 = 0;
+    double fn0 = 0, fn1 = 0, fn2 = 0, T = 0, yaw = 0;
+    double mag_row = -1.0, qm0 = 0, qm1 = 0, qm2 = 0, qm3 = 0;
+    int n_gaps = 0;
+    for (int i = 0; i < n; i++) {
+        const double *row = blk + 10 * i;
+        double t = row[0];
+        double dt = t - last_t;
+        if (dt <= 0.0)
+            continue;
+        if (dt > max_dt) {
+            gaps[n_gaps++] = dt;
+            dt = nominal;
+        }
+        last_t = t;
+        double gx = (row[1] - bgx) * kgx;
+        double gy = (row[2] - bgy) * kgy;
+        double gz = (row[3] - bgz) * kgz;
+        double ax = (row[4] - bax) * kax;
+        double ay = (row[5] - bay) * kay;
+        double az = (row[6] - baz) * kaz;
+        double rx = gx * dt, ry = gy * dt, rz = gz * dt;
+        double th2 = rx * rx + ry * ry + rz * rz;
+        double qw, k;
+        if (th2 < 0.01) {
+            qw = 1.0 - th2 * (0.125 - th2 / 384.0);
+            k = 0.5 - th2 * (1.0 / 48.0 - th2 / 3840.0);
+        } else {
+            double th = sqrt(th2);
+            qw = cos(0.5 * th);
+            k = sin(0.5 * th) / th;
+        }
+        double qx = rx * k, qy = ry * k, qz = rz * k;
+        double nw = w * qw - x * qx - y * qy - z * qz;
+        double nx = w * qx + x * qw + y * qz - z * qy;
+        double ny = w * qy - x * qz + y * qw + z * qx;
+        double nz = w * qz + x * qy - y * qx + z * qw;
+        w = nw; x = nx; y = ny; z = nz;
+        double c00 = 1 - 2 * (y * y + z * z), c01 = 2 * (x * y - w * z), c02 = 2 * (x * z + w * y);
+        double c10 = 2 * (x * y + w * z), c11 = 1 - 2 * (x * x + z * z), c12 = 2 * (y * z - w * x);
+        double c20 = 2 * (x * z - w * y), c21 = 2 * (y * z + w * x), c22 = 1 - 2 * (x * x + y * y);
+        double fN = c00 * ax + c01 * ay + c02 * az;
+        double fE = c10 * ax + c11 * ay + c12 * az;
+        double fD = c20 * ax + c21 * ay + c22 * az;
+        double nN = vN + fN * dt, nE = vE + fE * dt, nD = vD + (fD + g) * dt;
+        rN += 0.5 * (vN + nN) * dt; rE += 0.5 * (vE + nE) * dt; rD += 0.5 * (vD + nD) * dt;
+        vN = nN; vE = nE; vD = nD;
+        C0 += c00 * dt; C1 += c01 * dt; C2 += c02 * dt;
+        C3 += c10 * dt; C4 += c11 * dt; C5 += c12 * dt;
+        C6 += c20 * dt; C7 += c21 * dt; C8 += c22 * dt;
+        if (scale_g) {
+            W0 += c00 * rx; W1 += c01 * ry; W2 += c02 * rz;
+            W3 += c10 * rx; W4 += c11 * ry; W5 += c12 * rz;
+            W6 += c20 * rx; W7 += c21 * ry; W8 += c22 * rz;
+        }
+        if (scale_a) {
+            double axd = ax * dt, ayd = ay * dt, azd = az * dt;
+            F0 += c00 * axd; F1 += c01 * ayd; F2 += c02 * azd;
+            F3 += c10 * axd; F4 += c11 * ayd; F5 += c12 * azd;
+            F6 += c20 * axd; F7 += c21 * ayd; F8 += c22 * azd;
+        }
+        fn0 += fN * dt; fn1 += fE * dt; fn2 += fD * dt;
+        yaw += (c20 * gx + c21 * gy + c22 * gz) * dt;
+        T += dt;
+        if (row[7] == row[7]) {
+            mag_row = (double)i;
+            qm0 = w; qm1 = x; qm2 = y; qm3 = z;
+        }
+    }
+    double q0 = w, q1 = x, q2 = y, q3 = z;
+    if (T > 0.0) {  /* q <- exp(-omega_ie T) (x) q  (rotation.quat_from_rotvec, quat_mul) */
+        double ex = -wN * T, ey = -wE * T, ez = -wD * T;
+        double th2 = ex * ex + ey * ey + ez * ez, aw, s;
+        if (th2 < 1e-12) {
+            s = 0.5 - th2 / 48.0;
+            aw = 1.0 - th2 / 8.0;
+        } else {
+            double th = sqrt(th2);
+            s = sin(0.5 * th) / th;
+            aw = cos(0.5 * th);
+        }
+        double axq = ex * s, ayq = ey * s, azq = ez * s;
+        q0 = aw * w - axq * x - ayq * y - azq * z;
+        q1 = aw * x + axq * w + ayq * z - azq * y;
+        q2 = aw * y - axq * z + ayq * w + azq * x;
+        q3 = aw * z + axq * y - ayq * x + azq * w;
+    }
+    double nq = sqrt(q0 * q0 + q1 * q1 + q2 * q2 + q3 * q3);  /* rotation.quat_normalize */
+    if (q0 < 0)
+        nq = -nq;
+    st[0] = q0 / nq; st[1] = q1 / nq; st[2] = q2 / nq; st[3] = q3 / nq;
+    double cN = -2 * (wE * vD - wD * vE) * T, cE = -2 * (wD * vN - wN * vD) * T, cD = -2 * (wN * vE - wE * vN) * T;
+    st[4] = vN + cN; st[5] = vE + cE; st[6] = vD + cD;
+    st[7] = rN; st[8] = rE; st[9] = rD;
+    st[10] = last_t;
+    out[0] = C0; out[1] = C1; out[2] = C2; out[3] = C3; out[4] = C4; out[5] = C5; out[6] = C6; out[7] = C7; out[8] = C8;
+    out[9] = W0; out[10] = W1; out[11] = W2; out[12] = W3; out[13] = W4; out[14] = W5; out[15] = W6; out[16] = W7; out[17] = W8;
+    out[18] = F0; out[19] = F1; out[20] = F2; out[21] = F3; out[22] = F4; out[23] = F5; out[24] = F6; out[25] = F7; out[26] = F8;
+    out[27] = fn0; out[28] = fn1; out[29] = fn2;
+    out[30] = T; out[31] = yaw;
+    out[32] = vN; out[33] = vE; out[34] = vD;
+    out[35] = mag_row;
+    out[36] = qm0; out[37] = qm1; out[38] = qm2; out[39] = qm3;
+    return n_gaps;
+}
+
+/* ------------------------------------------------------------------ covariance propagation
+ * Pout = sym(Phi P Phi^T + diag(Q)), sym(A) = (A + A^T) / 2 (as the Python: Q on the diagonal, then
+ * 0.5 (P + P^T)). Phi is identity plus a few blocks: only its non-zeros are visited.
+ * work: n*n (A = Phi P) + n*n (B = A Phi^T) doubles; idx: n*n ints, cnt: n ints. */
+void gc_propagate(const double *P, const double *Phi, const double *Q, int n, double *Pout,
+                  double *work, int *idx, int *cnt)
+{
+    double *A = work, *B = work + (long)n * n;
+    for (int i = 0; i < n; i++) {
+        int c = 0;
+        for (int k = 0; k < n; k++)
+            if (Phi[(long)i * n + k] != 0.0)
+                idx[(long)i * n + c++] = k;
+        cnt[i] = c;
+    }
+    for (int i = 0; i < n; i++) {
+        double *Ai = A + (long)i * n;
+        for (int j = 0; j < n; j++)
+            Ai[j] = 0.0;
+        for (int c = 0; c < cnt[i]; c++) {
+            int k = idx[(long)i * n + c];
+            double f = Phi[(long)i * n + k];
+            const double *Pk = P + (long)k * n;
+            for (int j = 0; j < n; j++)
+                Ai[j] += f * Pk[j];
+        }
+    }
+    for (int i = 0; i < n; i++) {
+        const double *Ai = A + (long)i * n;
+        for (int j = 0; j < n; j++) {
+            double s = 0.0;
+            for (int c = 0; c < cnt[j]; c++) {
+                int k = idx[(long)j * n + c];
+                s += Ai[k] * Phi[(long)j * n + k];
+            }
+            B[(long)i * n + j] = s;
+        }
+        B[(long)i * n + i] += Q[i];
+    }
+    for (int i = 0; i < n; i++) {
+        Pout[(long)i * n + i] = B[(long)i * n + i];
+        for (int j = i + 1; j < n; j++) {
+            double s = 0.5 * (B[(long)i * n + j] + B[(long)j * n + i]);
+            Pout[(long)i * n + j] = s;
+            Pout[(long)j * n + i] = s;
+        }
+    }
+}
+
+/* ------------------------------------------------------------------ measurement update
+ * z (m), H (m x n), R: (m) diagonal when r_full == 0, else (m x m). consider: n bytes (1: Schmidt
+ * consider state). limit: the NIS gate (used when gate != 0).
+ * Returns 0 accepted (Pout and dx written), 1 singular innovation covariance, 2 gated; Sdiag (m) and
+ * *nis are written in every case (nis = inf when singular).
+ * work: n*m (PHt) + n*m (K) + 2*m*m (S, Sinv) + m doubles (n >= m); hidx: m*n ints, hcnt: m ints. */
+int gc_update(const double *P, int n, const double *H, int m, const double *R, int r_full,
+              const double *z, const unsigned char *consider, int gate, double limit,
+              double *Pout, double *dx, double *Sdiag, double *nis_out,
+              double *work, int *hidx, int *hcnt)
+{
+    double *PHt = work, *K = work + (long)n * m, *S = K + (long)n * m, *Si = S + (long)m * m;
+    double *Sz = Si + (long)m * m;
+    for (int a = 0; a < m; a++) {
+        int c = 0;
+        for (int k = 0; k < n; k++)
+            if (H[(long)a * n + k] != 0.0)
+                hidx[(long)a * n + c++] = k;
+        hcnt[a] = c;
+    }
+    /* PHt = P H^T (n x m) */
+    for (int i = 0; i < n; i++) {
+        const double *Pi = P + (long)i * n;
+        for (int a = 0; a < m; a++) {
+            double s = 0.0;
+            for (int c = 0; c < hcnt[a]; c++) {
+                int k = hidx[(long)a * n + c];
+                s += Pi[k] * H[(long)a * n + k];
+            }
+            PHt[(long)i * m + a] = s;
+        }
+    }
+    /* S = H PHt + R */
+    for (int a = 0; a < m; a++)
+        for (int b = 0; b < m; b++) {
+            double s = 0.0;
+            for (int c = 0; c < hcnt[a]; c++) {
+                int k = hidx[(long)a * n + c];
+                s += H[(long)a * n + k] * PHt[(long)k * m + b];
+            }
+            S[(long)a * m + b] = s;
+        }
+    for (int a = 0; a < m; a++) {
+        if (r_full)
+            for (int b = 0; b < m; b++)
+                S[(long)a * m + b] += R[(long)a * m + b];
+        else
+            S[(long)a * m + a] += R[a];
+    }
+    for (int a = 0; a < m; a++)
+        Sdiag[a] = S[(long)a * m + a];
+    /* Sinv: scalar (S > 0 required), else Gauss-Jordan with partial pivoting (singular: a zero pivot) */
+    if (m == 1) {
+        if (!(S[0] > 0.0)) {
+            *nis_out = INFINITY;
+            return 1;
+        }
+        Si[0] = 1.0 / S[0];
+    } else {
+        double *M = K; /* K (n*m >= m*m, n >= m) is free until the gain is formed: the m x m copy */
+        for (int a = 0; a < m * m; a++) {
+            M[a] = S[a];
+            Si[a] = 0.0;
+        }
+        for (int a = 0; a < m; a++)
+            Si[(long)a * m + a] = 1.0;
+        for (int col = 0; col < m; col++) {
+            int piv = col;
+            double best = fabs(M[(long)col * m + col]);
+            for (int r = col + 1; r < m; r++) {
+                double v = fabs(M[(long)r * m + col]);
+                if (v > best) {
+                    best = v;
+                    piv = r;
+                }
+            }
+            if (!(best > 0.0) || !isfinite(best)) {
+                *nis_out = INFINITY;
+                return 1;
+            }
+            if (piv != col)
+                for (int b = 0; b < m; b++) {
+                    double t = M[(long)col * m + b]; M[(long)col * m + b] = M[(long)piv * m + b]; M[(long)piv * m + b] = t;
+                    t = Si[(long)col * m + b]; Si[(long)col * m + b] = Si[(long)piv * m + b]; Si[(long)piv * m + b] = t;
+                }
+            double d = M[(long)col * m + col];
+            for (int b = 0; b < m; b++) {
+                M[(long)col * m + b] /= d;
+                Si[(long)col * m + b] /= d;
+            }
+            for (int r = 0; r < m; r++) {
+                if (r == col)
+                    continue;
+                double f = M[(long)r * m + col];
+                if (f == 0.0)
+                    continue;
+                for (int b = 0; b < m; b++) {
+                    M[(long)r * m + b] -= f * M[(long)col * m + b];
+                    Si[(long)r * m + b] -= f * Si[(long)col * m + b];
+                }
+            }
+        }
+    }
+    /* Sz = Sinv z, nis = z . Sz */
+    double nis = 0.0;
+    for (int a = 0; a < m; a++) {
+        double s = 0.0;
+        for (int b = 0; b < m; b++)
+            s += Si[(long)a * m + b] * z[b];
+        Sz[a] = s;
+    }
+    for (int a = 0; a < m; a++)
+        nis += z[a] * Sz[a];
+    *nis_out = nis;
+    if (gate && !(nis <= limit))
+        return 2;
+    /* K = PHt Sinv, dx = PHt Sz */
+    for (int i = 0; i < n; i++) {
+        const double *Ri = PHt + (long)i * m;
+        double s = 0.0;
+        for (int a = 0; a < m; a++) {
+            double kk = 0.0;
+            for (int b = 0; b < m; b++)
+                kk += Ri[b] * Si[(long)b * m + a];
+            K[(long)i * m + a] = kk;
+            s += Ri[a] * Sz[a];
+        }
+        dx[i] = s;
+    }
+    /* Schmidt consider states: when any consider state has a non-zero variance, their dx is zero
+     * and their consider-consider block keeps its prior (eskf.py) */
+    int schmidt = 0;
+    for (int i = 0; i < n; i++)
+        if (consider[i] && P[(long)i * n + i] != 0.0)
+            schmidt = 1;
+    for (int i = 0; i < n; i++) {
+        const double *Ki = K + (long)i * m;
+        for (int j = 0; j < n; j++) {
+            if (schmidt && consider[i] && consider[j]) {
+                Pout[(long)i * n + j] = P[(long)i * n + j];
+                continue;
+            }
+            const double *Rj = PHt + (long)j * m;
+            double s = 0.0;
+            for (int a = 0; a < m; a++)
+                s += Ki[a] * Rj[a];
+            Pout[(long)i * n + j] = P[(long)i * n + j] - s;
+        }
+    }
+    if (schmidt)
+        for (int i = 0; i < n; i++)
+            if (consider[i])
+                dx[i] = 0.0;
+    return 0;
+}

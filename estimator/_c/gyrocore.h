@@ -1,0 +1,8 @@
+/* Declarations of estimator/_c/gyrocore.c (also the cdef of the cffi module: keep it plain). */
+int gc_mechanize(const double *blk, int n, const double *par, double *st, double *out, double *gaps);
+void gc_propagate(const double *P, const double *Phi, const double *Q, int n, double *Pout,
+                  double *work, int *idx, int *cnt);
+int gc_update(const double *P, int n, const double *H, int m, const double *R, int r_full,
+              const double *z, const unsigned char *consider, int gate, double limit,
+              double *Pout, double *dx, double *Sdiag, double *nis_out,
+              double *work, int *hidx, int *hcnt);

@@ -1,0 +1,194 @@
+"""The compiled core (estimator/_core.py, estimator/_c/gyrocore.c) against the Python reference it
+replaces, on the same inputs: ``Calibrator._mechanize``, ``Calibrator._propagate`` and
+``ErrorStateFilter.update`` are the oracles (agreement to 1e-12, the mechanization bit for bit)."""
+
+from __future__ import annotations
+
+import copy
+import math
+
+import numpy as np
+import pytest
+
+from estimator import _core
+from estimator.calibrator import Calibrator, CalibratorConfig
+from estimator.eskf import CHI2_999, ErrorStateFilter
+from estimator.layout import N_STATES, SL
+
+DEG = math.pi / 180.0
+
+
+def _walk_rows(seed: int, n: int = 4000, rate_hz: float = 100.0) -> np.ndarray:
+    """Rows t, gyro, accel, mag with fast rotations (both branches of the attitude series), a gap,
+    repeated and backwards time stamps, and a magnetometer reading every 4th row."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(n) / rate_hz
+    t[1500:] += 0.3                       # a gap of 30 sample periods
+    t[2001] = t[2000]                     # a repeated time stamp
+    t[2500] = t[2499] - 0.004             # one backwards
+    ph = 2 * np.pi * 1.8 * t
+    gyro = np.column_stack([3.0 * np.sin(ph), 2.0 * np.cos(0.5 * ph), 8.0 * np.sin(0.3 * ph + 1.0)])
+    gyro += rng.normal(0, 0.05, gyro.shape) + np.array([0.02, -0.03, 0.01])
+    accel = np.column_stack([2.0 * np.sin(ph), 1.0 * np.cos(ph), -9.8 + 3.0 * np.sin(2 * ph)])
+    accel += rng.normal(0, 0.2, accel.shape)
+    mag = np.full((n, 3), np.nan)
+    mag[::4] = rng.normal([20.0, 0.0, 40.0], 2.0, (len(mag[::4]), 3))
+    return np.column_stack([t, gyro, accel, mag])
+
+
+def _calibrator(rows: np.ndarray, **cfg) -> Calibrator:
+    cal = Calibrator(CalibratorConfig(**cfg))
+    cal._initialize(rows[:30])
+    cal._last_t = float(rows[29, 0])
+    cal.bg = np.array([0.01, -0.02, 0.005])
+    cal.sg = np.array([0.003, -0.002, 0.001])
+    cal.ba = np.array([0.05, -0.04, 0.02])
+    cal.sa = np.array([0.004, 0.0, -0.003])
+    return cal
+
+
+def _compiled_mechanize(cal: Calibrator, blk: np.ndarray):
+    return _core.mechanize(blk, cal.bg, cal.sg, cal.ba, cal.sa, cal.w_ie_n, cal.g, cal.nominal_dt,
+                           cal._gyro_scale_on, cal._accel_scale_on, cal.q_nb, cal.v_n, cal.r_n, cal._last_t)
+
+
+@pytest.mark.parametrize("gyro_scale,accel_scale", [("consider", "off"), ("off", "consider"), ("learn", "learn")])
+def test_mechanization_is_bit_for_bit_the_python_loop(gyro_scale, accel_scale):
+    rows = _walk_rows(1)
+    cal = _calibrator(rows, gyro_scale=gyro_scale, accel_scale=accel_scale)
+    ref = copy.deepcopy(cal)
+    n_big = 0
+    for i in range(30, rows.shape[0], 37):  # epochs of 37 rows, like uneven chunking
+        blk = rows[i:i + 37]
+        (q, v, r, last_t, C, W, F, fn, T, yaw, v_end, mag_row, q_at_mag,
+         gaps) = _compiled_mechanize(ref, blk)
+        gaps_before, v_sum_before = ref.n_gaps, ref._v_sum.copy()
+        ep, mag_sample, q_mag_py = ref._mechanize(blk)
+        assert ref.n_gaps - gaps_before == len(gaps)  # the Python loop's gaps, reported in order
+        assert q == ref.q_nb and v == ref.v_n and r == ref.r_n and last_t == ref._last_t
+        assert np.array_equal(C, ep.C) and np.array_equal(W, ep.Cw) and np.array_equal(F, ep.Cf)
+        assert np.array_equal(fn, ep.fn) and T == ep.dt and yaw == ep.yaw_rad
+        assert np.array_equal(ref._v_sum, v_sum_before + np.array(v_end))
+        if mag_sample is None:
+            assert mag_row == -1 and q_at_mag is None
+        else:
+            assert np.array_equal(blk[mag_row, 7:10], mag_sample) and q_at_mag == q_mag_py
+        n_big += np.any(np.abs(blk[:, 1:4]) * 0.01 > 0.06)
+    assert n_big > 10  # the large-angle branch ran
+    assert ref.n_gaps == 1
+
+
+def test_mechanization_reports_each_gap_with_its_dt():
+    rows = _walk_rows(2)
+    cal = _calibrator(rows)
+    cal._last_t = rows[1499, 0]
+    gaps = _compiled_mechanize(cal, rows[1500:1510])[-1]
+    assert gaps == [rows[1500, 0] - rows[1499, 0]]
+    ref = copy.deepcopy(cal)
+    P0 = ref.kf.P.copy()
+    ref._mechanize(rows[1500:1510])
+    cal._gap(gaps[0])  # applying the reported gap to P gives the Python loop's P
+    assert np.array_equal(ref.kf.P, cal.kf.P) and not np.array_equal(P0, ref.kf.P)
+
+
+def _states_after_walking(seed: int, use_mag: bool = True):
+    from estimator.sim import simulate_walk
+
+    w = simulate_walk("pocket", 40.0, seed)
+    cal = Calibrator(CalibratorConfig(use_mag=use_mag))
+    cal.push(w.t_s, w.gyro_rad_s, w.accel_m_s2, w.mag_uT if use_mag else None)
+    return cal, w
+
+
+def test_propagation_matches_phi_p_phi_transpose():
+    cal, w = _states_after_walking(3)
+    ep, _, _ = cal._mechanize(np.column_stack([w.t_s, w.gyro_rad_s, w.accel_m_s2, w.mag_uT])[-30:] +
+                              np.r_[1000.0, np.zeros(9)])
+    a, b = copy.deepcopy(cal), copy.deepcopy(cal)
+    a._propagate(ep)                 # the oracle: P <- sym(Phi P Phi^T + Q)
+    b.kf.P = np.zeros_like(b.kf.P)
+    b._propagate(ep)                 # with P = 0 the same call leaves exactly diag(Q)
+    Q = np.diag(b.kf.P).copy()
+    assert np.array_equal(np.diag(Q), b.kf.P)
+    P_c = _core.propagate(cal.kf.P, a._Phi, Q)
+    scale = np.sqrt(np.outer(np.diag(a.kf.P), np.diag(a.kf.P))) + 1e-300
+    assert np.max(np.abs(P_c - a.kf.P) / scale) < 1e-12
+    assert np.array_equal(P_c, P_c.T)
+    assert np.count_nonzero(a._Phi) < 0.25 * a._Phi.size  # the structure the kernel relies on
+
+
+def _spd(rng, n: int) -> np.ndarray:
+    A = rng.normal(size=(n, n)) * np.exp(rng.uniform(-4, 1, n))
+    return A @ A.T + np.diag(rng.uniform(1e-6, 1e-2, n))
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_update_matches_the_python_filter(seed):
+    rng = np.random.default_rng(seed)
+    n = N_STATES
+    P = _spd(rng, n)
+    if seed % 2:
+        P[SL.mag_field, :] = 0.0  # inert states (zero rows and columns)
+        P[:, SL.mag_field] = 0.0
+    m = [1, 2, 3, 3, 2, 1, 6, 3][seed]
+    H = np.zeros((m, n))
+    for a in range(m):
+        cols = rng.choice(n, size=rng.integers(1, 7), replace=False)
+        H[a, cols] = rng.normal(size=cols.size)
+    R = rng.uniform(0.01, 0.5, m) if seed % 3 else (lambda B: B @ B.T + 0.1 * np.eye(m))(rng.normal(size=(m, m)))
+    z = rng.normal(size=m) * (0.3 if seed != 5 else 30.0)
+    consider = np.zeros(n, bool)
+    if seed % 4 != 3:
+        consider[SL.gyro_scale] = consider[SL.accel_scale] = True
+    if seed == 6:
+        consider[SL.mag_field] = True
+    kf = ErrorStateFilter(P.copy())
+    kf.consider[:] = consider
+    dx_py, rec = kf.update(1.0, "t", z, H, R)
+    status, nis, s_diag, dx, P_new = _core.update(P, H, R, z, consider, True, CHI2_999.get(m, 3.0 * m + 10.0))
+    assert s_diag == pytest.approx(rec.innovation_var, rel=1e-13)
+    assert nis == pytest.approx(rec.nis, rel=1e-11)
+    assert (status == 0) == rec.accepted
+    if rec.accepted:
+        assert np.max(np.abs(dx - dx_py)) <= 1e-12 * max(1.0, np.max(np.abs(dx_py)))
+        scale = np.sqrt(np.outer(np.diag(P), np.diag(P))) + 1e-300
+        assert np.max(np.abs(P_new - kf.P) / scale) < 1e-12
+        assert np.array_equal(P_new[np.ix_(consider, consider)], P[np.ix_(consider, consider)]) or not (
+            np.diag(P)[consider].any())
+    else:
+        assert status == 2 and dx is None and seed == 5
+
+
+def test_update_rejects_a_singular_innovation_covariance_like_the_python():
+    n = N_STATES
+    P = np.zeros((n, n))
+    H = np.zeros((2, n))
+    H[0, 0] = H[1, 1] = 1.0
+    for R, m in ((np.zeros(2), 2), (np.zeros(1), 1)):
+        kf = ErrorStateFilter(P.copy())
+        dx_py, rec = kf.update(0.0, "t", np.ones(m), H[:m], R)
+        status, nis, s_diag, dx, P_new = _core.update(P, H[:m], R, np.ones(m), kf.consider, True, 10.0)
+        assert dx_py is None and rec.reason == "singular innovation covariance"
+        assert status == 1 and nis == math.inf and dx is None and s_diag == rec.innovation_var
+
+
+def test_update_without_gate_accepts_an_outlier():
+    rng = np.random.default_rng(9)
+    P = _spd(rng, N_STATES)
+    H = np.zeros((1, N_STATES))
+    H[0, SL.att.start + 2] = 1.0
+    z = np.array([100.0])
+    kf = ErrorStateFilter(P.copy())
+    dx_py, rec = kf.update(0.0, "t", z, H, np.array([1e-4]), gate=False)
+    status, nis, _, dx, P_new = _core.update(P, H, np.array([1e-4]), z, kf.consider, False, 10.0)
+    assert rec.accepted and status == 0 and nis == pytest.approx(rec.nis, rel=1e-12)
+    assert np.allclose(dx, dx_py, rtol=1e-12, atol=0)
+
+
+def test_bad_shapes_are_refused_with_a_message():
+    P = np.eye(N_STATES)
+    with pytest.raises(ValueError, match="H must be"):
+        _core.update(P, np.zeros((2, 3)), np.ones(2), np.ones(2), np.zeros(N_STATES, bool), True, 1.0)
+    with pytest.raises(ValueError, match="blk must be"):
+        _core.mechanize(np.zeros((3, 7)), *([np.zeros(3)] * 5), 9.8, 0.01, True, False,
+                        (1.0, 0, 0, 0), [0, 0, 0], [0, 0, 0], 0.0)
