@@ -156,7 +156,9 @@ class HoldPose(_Pose):
     absorbs part of the body's bounce; the wrist adds 2-5 deg (peak to peak) step-synchronous wobble."""
 
     tremor_gain = 1.0
-    heel_gain = 0.2
+    heel_gain = 0.55
+    heel_rot_gain = 2.2
+    ring_gain = (1.0, 0.85)
 
     def __init__(self, rng: np.random.Generator) -> None:
         self.anchor = np.array([0.0, 0.15, -0.50])  # right shoulder above the pelvis
@@ -191,8 +193,9 @@ class EarPose(_Pose):
 
     tremor_gain = 0.7
     wander_gain = 0.5
-    heel_gain = 0.3
-    ring_gain = (0.6, 1.0)
+    heel_gain = 0.7
+    heel_rot_gain = 1.6
+    ring_gain = (0.45, 0.4)
     head = None  # head turns and nods about the neck (realism): _BandSines, columns yaw, pitch
 
     def __init__(self, rng: np.random.Generator) -> None:
@@ -221,8 +224,9 @@ class DanglingPose(_Pose):
 
     tremor_gain = 0.5
     wander_gain = 0.7
-    heel_gain = 0.7
-    ring_gain = (1.2, 1.0)
+    heel_gain = 1.1
+    heel_rot_gain = 2.0
+    ring_gain = (0.95, 0.6)
 
     def __init__(self, rng: np.random.Generator) -> None:
         self.anchor = np.array([0.0, 0.20, -0.45])
@@ -253,9 +257,9 @@ class PocketPose(_Pose):
     tremor_gain = 0.2
     hand_held = False
     wander_gain = 0.3
-    heel_gain = 2.0
-    heel_rot_gain = 2.0
-    ring_gain = (2.2, 1.2)
+    heel_gain = 2.6
+    heel_rot_gain = 2.6
+    ring_gain = (1.5, 1.0)
 
     def __init__(self, rng: np.random.Generator) -> None:
         self.anchor = np.array([0.0, 0.10, 0.0])

@@ -97,8 +97,8 @@ class Realism:
     heel_strike_m_s2: Range = (1.5, 3.0)
     heel_strike_sigma_s: Range = (0.008, 0.014)
     heel_strike_rot_deg: Range = (0.08, 0.2)
-    ring_hz: Range = (3.5, 7.0)
-    ring_sigma_s: Range = (0.045, 0.07)
+    ring_hz: Range = (3.5, 6.5)
+    ring_sigma_s: Range = (0.07, 0.10)
     ring_deg: Range = (1.0, 2.0)
     ring_m_s2: Range = (3.0, 6.0)
     # --- pauses ---
