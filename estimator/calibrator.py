@@ -97,12 +97,25 @@ class CalibratorConfig:
     free_window_s: float = 1.0
     free_sigma_m: float = 0.15
     free_sigma_rate_m_s: float = 0.1
-    heading_accel_coupling: bool = True
+    # The heading error turns the integrated specific force, so horizontal accelerations make it
+    # observable in velocity. A walker's within-stride accelerations (1-3 m/s^2, in step with a
+    # velocity swing that v_walk does not model) then pass for heading information: without a
+    # magnetometer the vertical-axis bias sigma fell to 0.05-0.07 deg/s with 0.6-0.9 deg/s errors
+    # (hard simulator, hold). While the heading sigma is above heading_coupling_min_sigma_deg the
+    # coupling is dropped from Phi and enters as velocity noise of its size instead (hard
+    # simulator: NEES 31 -> 7, 3-sigma coverage >= 0.95 on 2 -> 12 of 30 walks; Tyrex walks:
+    # coverage >= 0.95 on 16 -> 18 of 20, worst RMS 0.74 -> 0.47 deg/s). With a working heading
+    # aid the sigma is below it and the coupling is modelled.
+    heading_accel_coupling: bool = False
+    heading_coupling_noise: float = 1.0      # gain on that velocity noise (0.3: the same within noise)
+    heading_coupling_min_sigma_deg: float = 15.0
     accel_sigma_gain: float = 3.0
     accel_when_walking: bool = False
     accel_when_dynamic: bool = True
     mag_sigma_uT: float = 3.0
     mag_max_dev: float = 0.25               # refuse when |B| or the dip is off by more than this share
+    mag_fit_max_residual_uT: float = 4.0    # hard-iron fit: residual of the kept samples
+    mag_fit_max_h_sigma_uT: float = 1.2     # hard-iron fit: sigma of its horizontal part
     mag_min_arc_spread: float = 0.06        # heading diversity needed before the hard-iron fit
     mag_mode: str = "heading"               # "vector" (3-D field) or "heading" (east component only)
     mag_persist_alpha: float = 0.3          # EMA weight of the normalised heading innovation (~1 s)
@@ -276,6 +289,8 @@ class Calibrator:
         self.motion = MotionDetector(rate, self.g)
         self._setup_propagation()
         self.mag_collector = HardIronCollector(min_arc_spread=cfg.mag_min_arc_spread,
+                                               max_residual_uT=cfg.mag_fit_max_residual_uT,
+                                               max_horizontal_sigma_uT=cfg.mag_fit_max_h_sigma_uT,
                                                latitude_deg=cfg.latitude_deg)
         self._t_epoch_end = float(t[0]) + cfg.epoch_s
         self._last_t = float(t[0]) - self.nominal_dt
@@ -561,7 +576,9 @@ class Calibrator:
         Phi = self._Phi
         Phi[:] = self._I
         Fn = skew(ep.fn)  # integral of [f_n x]
-        if not cfg.heading_accel_coupling:
+        s_head = math.sqrt(max(float(self.kf.P[SL.att.start + 2, SL.att.start + 2]), 0.0))
+        decouple = not cfg.heading_accel_coupling and s_head > cfg.heading_coupling_min_sigma_deg * DEG
+        if decouple:
             Fn[:, 2] = 0.0
         Wie = skew(self.w_ie_n) * T
         a, v, r = SL.att, SL.vel, SL.pos
@@ -597,6 +614,12 @@ class Calibrator:
         if not self.mag_ready:
             Q[SL.mag_hard_iron] = 0.0
             Q[SL.mag_field] = 0.0
+        if decouple and cfg.heading_coupling_noise > 0.0:
+            # the heading error still turns the integrated specific force: not a source of
+            # information here, but velocity noise of that size (heading sigma capped at 1 rad)
+            f_h = math.hypot(float(ep.fn[0]), float(ep.fn[1]))
+            q_h = (cfg.heading_coupling_noise * min(1.0, s_head) * f_h) ** 2
+            Q[SL.vel.start:SL.vel.start + 2] += q_h
         P = Phi @ self.kf.P @ Phi.T
         P[self._diag] += Q
         self.kf.P = 0.5 * (P + P.T)

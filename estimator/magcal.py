@@ -62,6 +62,7 @@ class HardIronCollector:
         self.d = np.zeros((max_pairs, 3))
         self.t = np.zeros(max_pairs)
         self.k = 0
+        self.last_reason = "no field samples yet"
         self.max_pairs = max_pairs
         self.min_pairs = min_pairs
         self.min_span_s = min_span_s
@@ -85,11 +86,14 @@ class HardIronCollector:
         self.k += 1
 
     def fit(self) -> HardIronFit | None:
+        """The fit, or None with the reason in ``last_reason``."""
         n = min(self.k, self.max_pairs)
         if n < self.min_pairs:
+            self.last_reason = f"{n} field samples of {self.min_pairs}"
             return None
         m, d, t = self.m[:n], self.d[:n], self.t[:n]
         if t.max() - t.min() < self.min_span_s:
+            self.last_reason = "collecting"
             return None
         d_mean = d.mean(axis=0)
         d_mean /= np.linalg.norm(d_mean) + 1e-12
@@ -106,6 +110,7 @@ class HardIronCollector:
         for rnd in range(self.max_rounds):
             sol = self._solve(m[keep], d[keep], fixed_down)
             if sol is None:
+                self.last_reason = "singular fit"
                 return None
             x, N, dh_dBd = sol
             res = m - x[:3]
@@ -137,6 +142,8 @@ class HardIronCollector:
         h_sigma = float(np.sqrt(np.max(np.linalg.eigvalsh(Pp @ cov @ Pp))))
         lo, hi = self.field_range
         if rms > self.max_residual or h_sigma > self.max_h_sigma or not (lo <= B_mean <= hi):
+            self.last_reason = (f"residual {rms:.1f} uT (max {self.max_residual:g}), horizontal sigma "
+                                f"{h_sigma:.1f} uT (max {self.max_h_sigma:g}), |B| {B_mean:.0f} uT")
             return None
         # heading diversity: the field directions must cover a wide arc (>~200 deg of turning),
         # otherwise the centre of a short arc is guesswork even when the residuals are small
@@ -144,7 +151,9 @@ class HardIronCollector:
         lam = np.sort(np.linalg.eigvalsh(np.cov(u.T)))[::-1]
         cos2_dip = max(0.05, 1.0 - (x[4] / B_mean) ** 2)
         if lam[1] < self.min_arc_spread * cos2_dip:
+            self.last_reason = f"heading arc {lam[1]:.3f} of {self.min_arc_spread * cos2_dip:.3f}"
             return None
+        self.last_reason = "ok"
         return HardIronFit(h, cov, B_mean, float(x[4]), rms, int(keep.sum()), down_sigma, cov_hd)
 
     def _solve(self, m: np.ndarray, d: np.ndarray, fixed_down: bool):

@@ -317,12 +317,15 @@ def test_without_a_magnetometer_the_vertical_axis_says_not_yet_calibrated():
     C = quat_to_dcm(last.q_nb)
     sig = np.array(last.gyro_bias_sigma_rad_s) / DEG
     up = np.abs(C[2, :])  # how vertical each body axis is
+    vertical = up > 0.5
+    assert vertical.any() and (up < 0.3).any()
     for i in range(3):
-        if up[i] > 0.5:  # mostly vertical: unobservable while walking with turns
-            assert sig[i] > 0.1 and not last.published[i], (i, sig)
-        elif up[i] < 0.3:  # horizontal: observable through gravity (stride displacement only,
-            # no per-epoch pseudo-velocity while walking: 0.136 deg/s after 56 s of this walk)
-            assert sig[i] < 0.15, (i, sig)
+        if vertical[i]:  # mostly vertical: unobservable while walking with turns
+            assert sig[i] > 0.5 and not last.published[i], (i, sig)
+        elif up[i] < 0.3:  # horizontal: observable through gravity (stride displacement only;
+            # no heading-velocity coupling while the heading is unknown: 0.38 deg/s after 56 s of
+            # this walk against 1.1-3 on the vertical axes)
+            assert sig[i] < 0.5 and sig[i] < 0.25 * sig[vertical].min(), (i, sig)
 
 
 def test_triad_alignment_recovers_the_attitude():
