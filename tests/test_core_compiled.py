@@ -5,6 +5,7 @@ replaces, on the same inputs: ``Calibrator._mechanize``, ``Calibrator._propagate
 from __future__ import annotations
 
 import copy
+import dataclasses
 import math
 
 import numpy as np
@@ -16,6 +17,13 @@ from estimator.eskf import CHI2_999, ErrorStateFilter
 from estimator.layout import N_STATES, SL
 
 DEG = math.pi / 180.0
+
+
+def _python_config(**cfg) -> CalibratorConfig:
+    """The reference: the plain-Python core (``core="python"`` once the switch is wired in)."""
+    if "core" in {f.name for f in dataclasses.fields(CalibratorConfig)}:
+        cfg["core"] = "python"
+    return CalibratorConfig(**cfg)
 
 
 def _walk_rows(seed: int, n: int = 4000, rate_hz: float = 100.0) -> np.ndarray:
@@ -37,7 +45,7 @@ def _walk_rows(seed: int, n: int = 4000, rate_hz: float = 100.0) -> np.ndarray:
 
 
 def _calibrator(rows: np.ndarray, **cfg) -> Calibrator:
-    cal = Calibrator(CalibratorConfig(**cfg))
+    cal = Calibrator(_python_config(**cfg))
     cal._initialize(rows[:30])
     cal._last_t = float(rows[29, 0])
     cal.bg = np.array([0.01, -0.02, 0.005])
@@ -95,7 +103,7 @@ def _states_after_walking(seed: int, use_mag: bool = True):
     from estimator.sim import simulate_walk
 
     w = simulate_walk("pocket", 40.0, seed)
-    cal = Calibrator(CalibratorConfig(use_mag=use_mag))
+    cal = Calibrator(_python_config(use_mag=use_mag))
     cal.push(w.t_s, w.gyro_rad_s, w.accel_m_s2, w.mag_uT if use_mag else None)
     return cal, w
 
