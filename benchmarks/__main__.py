@@ -106,22 +106,14 @@ def anchors_table() -> None:
     md()
 
 
-def speed_table() -> None:
-    from estimator.calibrator import run_calibrator
-    from estimator.sim import simulate_walk
+def speed_table(live: bool = True) -> None:
+    """The speed table (benchmarks/speed.py; alone: ``python -m benchmarks.speed``): the full filter
+    (compiled and Python cores) beside VQF batch / per sample and imufusion on the same walks, the
+    first-call cost, and the 1 kHz live CPU share with the view open. Memory is flat in the input
+    length (the calibrator keeps fixed-size buffers; replay streams in chunks)."""
+    from .speed import speed_section
 
-    w = simulate_walk("mixed", 600.0, 7)
-    t0, c0 = time.perf_counter(), time.process_time()
-    run_calibrator(w.t_s, w.gyro_rad_s, w.accel_m_s2, w.mag_uT)
-    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
-    n = len(w.t_s)
-    print(f"\nSpeed: 600 s mixed walk at 100 Hz ({n} samples) through the full filter: "
-          f"{n / wall:.0f} samples/s wall ({600 / wall:.0f}x real time), {n / cpu:.0f} samples/s CPU "
-          f"(target >= 20000, i.e. 200x)")
-    md(f"**Speed**: a 600 s, 100 Hz walk through the full filter runs at {n / cpu:.0f} samples/s on one core "
-       f"({600 / cpu:.0f}x real time; 2-core CI-class machine). Memory is flat in the input length (the "
-       "calibrator keeps fixed-size buffers; replay streams in chunks).")
-    md()
+    speed_section(md, live=live)
 
 
 def decoder_table() -> None:
@@ -241,7 +233,8 @@ def main() -> None:
     ap = argparse.ArgumentParser(prog="python -m benchmarks")
     ap.add_argument("--quick", action="store_true", help="one seed, 120 s walks")
     ap.add_argument("--write-readme", action="store_true", help="replace the README's bench block")
-    ap.add_argument("--no-view", action="store_true", help="skip the browser/view benchmark (~80 s)")
+    ap.add_argument("--no-view", action="store_true",
+                    help="skip the browser/view benchmark (~80 s) and the 1 kHz live run with the view (~25 s)")
     ap.add_argument("--no-devices", action="store_true", help="skip the emulated-device accuracy table")
     args = ap.parse_args()
     seeds = (1,) if args.quick else (1, 2)
@@ -275,7 +268,7 @@ def main() -> None:
         extra_seeds_table(dur)
     mocap_section()
     anchors_table()
-    speed_table()
+    speed_table(live=not args.no_view)
     decoder_table()
     if not args.no_devices:
         devices_section()
