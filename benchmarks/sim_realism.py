@@ -53,31 +53,36 @@ SKIP_START_S = 8.0
 NOTES = """
 ## Where the hard simulator still differs from the real walks
 
+Measured with the tables above (hard simulated walks against the Tyrex walks of each context).
+
 - **Standing start.** The Tyrex walks have none: the phone moves from the first sample (rate std
-  2-72 deg/s per axis in the first 2 s). The hard start (sway, hand sway, 8-12 Hz tremor: 0.9-1.5
-  deg/s RMS of the rate norm, never `static` for the motion detector) follows the issue's sizes
-  from the posture literature; these walks cannot check it.
-- **Step band, 0.5-3 Hz.** The simulated specific force there is 2-7x the real one (hold, ear,
-  dangling) and the rate 2-4x (dangling, pocket); the highest-axis rate RMS of dangling and pocket
-  is 1.5-2x real. The base walk's limb amplitudes (torso surge 1-2 cm, arm swing 30-45 deg, thigh
-  25-35 deg) are larger than these walkers'. Harder rather than easier, and left alone because
-  `Realism.legacy()` must keep the base walk.
-- **Slow band, 0-0.5 Hz.** With `turns` the heading rate is 26-33 deg/s RMS (real 23-45), and the
-  0-0.5 Hz rate power is comparable except dangling (about 0.65x). The phone at the ear tilts less
-  slowly than on the real Phoning walks (force 0-0.5 Hz about 0.55x).
-- **3-40 Hz.** Heel strikes and the limb ringing after them give comparable 3-10 Hz power in every
-  context. In 10-40 Hz the simulated specific force is still up to a few times the real one for the
-  hand-held poses: there is no model of the sensor's own low-pass filter.
-- **Magnetic disturbances.** Every hard walk has dipole sources of Dist-walk size (max |m| deviation
-  and 5-95 % ranges of |m| and dip comparable to or larger than the Dist walks). On the real Dist
-  walks one disturbance lasts 2-13 s (the walker loops past the magnets); the simulated ones last
-  1-4 s each but are more frequent. There is no "clean" hard walk except with `mag_disturbances`
-  off (the legacy 5-20 uT Gaussian anomalies; NoDist walks show 5-10 uT of |m| range).
+  2-72 deg/s per axis in the first 2 s). The hard start (body sway, hand sway, 8-12 Hz tremor:
+  0.9-1.5 deg/s RMS of the rate norm, never `static` for the motion detector) follows the issue's
+  sizes from the posture literature; these walks cannot check it. Neither can they check the
+  pauses: the Tyrex walkers never stop (0-2 % quasi-static epochs against 6-11 %).
+- **Step band, 0.5-3 Hz: too strong.** The simulated specific force there is 5-7x the real one for
+  hold, ear and dangling, 3x for pocket, and the rate 2-4x for dangling and pocket; the
+  highest-axis rate RMS of dangling and pocket is 1.5-2x real. The base walk's limb amplitudes
+  (torso surge 1-2 cm, arm swing 30-45 deg, thigh 25-35 deg) are larger than these walkers'. Harder
+  rather than easier, and left alone because `Realism.legacy()` must keep the base walk.
+- **Slow band, 0-0.5 Hz.** With `turns` the heading rate is 26-33 deg/s RMS (real 23-45) and the
+  0-0.5 Hz rate power is comparable, except dangling (0.65x). The 0-0.5 Hz specific force is
+  larger than real for hold, dangling and pocket (tilt and turn accelerations) and about 0.55x at
+  the ear (the real Phoning walks tilt the phone more).
+- **3-40 Hz: comparable.** The heel-strike jolt and the limb ringing after it were fitted per pose
+  to these bands: rate and specific force within about 0.75-1.5x of the real medians, except the
+  pocket's 10-40 Hz specific force (0.55x). There is no model of the sensor's own low-pass filter.
+- **Magnetic disturbances.** Every hard walk has dipole sources of Dist-walk size: the largest
+  |m| deviation is comparable (215-372 uT median against 232-460), the 5-95 % ranges of |m| and dip
+  are comparable or larger for hold and dangling and about half for ear and pocket. On the real
+  Dist walks one disturbance lasts 2-13 s (the walker loops past the magnets); the simulated ones
+  last 1-4 s each but come more often. A hard walk without disturbances needs `mag_disturbances`
+  off (then the legacy 5-20 uT Gaussian anomalies; the NoDist walks show 5-10 uT of |m| range).
 - **Innovations.** Real and hard-simulated walks both never see a zero-rate update (legacy: about
-  3 per minute, the 2 s "convergence"); stride NIS/dof is about 2x real (gait randomness, pauses);
-  the hard walks' magnetometer acceptance (0.6-0.8) sits between NoDist (1.0) and Dist real walks
-  (0.55-0.65); 6-11 % quasi-static epochs (the pauses) against 0-2 % (the Tyrex walkers never
-  stop); the real hand-held walks are more often `high_dynamics` (46-48 % of epochs vs 28-43 %).
+  3 per minute, which is where its 1-2 s "convergence" comes from); the stride NIS/dof is about 2x
+  real (gait randomness, pauses); the magnetometer acceptance (0.6-0.8) sits between the real
+  NoDist (1.0) and Dist (0.55-0.65) walks; the real hand-held walks are more often `high_dynamics`
+  (46-48 % of epochs against 28-43 %).
 - **Not modelled at all:** gyro g-sensitivity, scale-factor nonlinearity and its temperature
   dependence, a gyro-accelerometer time offset, Android's timestamp jitter (the simulator's is
   0.2 ms), the phone's own magnetic interference, the pose change at the start of a recording

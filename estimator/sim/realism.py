@@ -8,14 +8,14 @@ degrees, rates in deg/s, fractions as fractions (0.01 = 1 %). RMS values are of 
 angle RMS values are totals over the axes (root-sum-square), rate RMS values per axis.
 
 - ``sway``: a standing person is never still. Whenever the walker stands (the start, the pauses, the
-  final hand-held period) the body sways about the ankles (``sway_trunk_rms_deg`` per tilt axis,
-  0.05-1 Hz); at all times a hand-held device has postural hand sway (``sway_hand_rms_deg``, 0.2-1.5
-  Hz) and physiological tremor (``tremor_rate_rms_dps`` per axis of rate, 8-12 Hz); a device in a
-  pocket or backpack gets ``body_tremor_gain`` of the tremor.
-- ``pointing_wander``: the device slowly re-points relative to the body (``wander_rms_deg`` per axis,
+  final hand-held period) the body sways about the ankles (``sway_trunk_rms_deg``, mostly roll and
+  pitch, 0.05-1 Hz, power falling as 1/f); at all times a hand-held device has postural hand sway
+  (``sway_hand_rms_deg``, 0.2-1.5 Hz) and physiological tremor (``tremor_rate_rms_dps`` per axis of
+  rate, 8-12 Hz); a device in a pocket or backpack gets ``body_tremor_gain`` of the tremor. Together
+  0.5-1.5 deg/s RMS of rate while standing, which the motion detector never reads as static.
+- ``pointing_wander``: the device slowly re-points relative to the body (``wander_rms_deg``,
   0.02-0.3 Hz; ``wander_gain`` per pose); at the ear the head also turns and nods (``head_rms_deg``
-  yaw and pitch about the neck, 0.05-0.5 Hz; 15 % of it while standing): the Tyrex Phoning walks
-  tilt the phone by 14-20 deg RMS below 0.5 Hz.
+  yaw and pitch about the neck, 0.05-0.5 Hz; 15 % of it while standing).
 - ``gait_randomness``: cadence drifts and varies stride to stride (``cadence_rms``: 70 % of the
   variance at 0.005-0.05 Hz, 30 % at 0.2-0.8 Hz), walking speed drifts (``speed_rms``, 0.005-0.1 Hz),
   the amplitude of every step-synchronous motion varies stride to stride (``step_amplitude_rms``,
@@ -40,8 +40,8 @@ angle RMS values are totals over the axes (root-sum-square), rate RMS values per
 - ``mag_disturbances``: localized dipole field sources (ferrous furniture, magnets) placed beside the
   path, ``mag_sources_per_min`` per minute of walking, each of ``mag_source_peak_uT`` (log-uniform) at
   the device's closest approach over the whole walk (placed ``mag_source_offset_m`` to the side of
-  the path, +-0.6 m in height, with a 0.15 m core), replacing
-  SensorErrors' Gaussian anomalies. Sized after the Tyrex ``Dist`` walks: |m| excursions of 60-460
+  the path, +-0.6 m in height, with a 0.15 m core), replacing SensorErrors' Gaussian anomalies.
+  Sized after the Tyrex ``Dist`` walks: |m| excursions of 60-460
   uT lasting 2-13 s, dip excursions of 30-120 deg.
 
 The sensor switches (``scale_errors``, ``accel_errors``, ``mag_disturbances``) replace the matching
