@@ -14,7 +14,8 @@ $(UV):
 	$(PYTHON) -m venv .tools
 	.tools/bin/pip install --quiet --disable-pip-version-check uv==$(UV_VERSION)
 
-$(VENV)/.installed: uv.lock pyproject.toml | $(UV)
+# the estimator's C core (estimator/_c) is compiled by the build hook when uv installs the project
+$(VENV)/.installed: uv.lock pyproject.toml hatch_build.py $(wildcard estimator/_c/*.c estimator/_c/*.h) | $(UV)
 	$(UV) sync --frozen --python $(PYTHON) --all-extras
 	touch $@
 

@@ -33,7 +33,8 @@ def load():
             from ._c._gyrocore import ffi, lib
         except ImportError as e:
             raise RuntimeError(
-                "the estimator's compiled core is not built (estimator/_c/_gyrocore*.so): run `make install`, "
+                "the estimator's compiled core is not built (estimator/_c/_gyrocore*.so): run `make install` "
+                "(after deleting it: `.tools/bin/uv sync --frozen --all-extras --reinstall-package gyrocal`), "
                 f"or use CalibratorConfig(core='python') ({e})") from None
         _ffi, _lib = ffi, lib
     return _ffi, _lib
