@@ -99,30 +99,38 @@ def test_mechanization_reports_each_gap_with_its_dt():
     assert np.array_equal(ref.kf.P, cal.kf.P) and not np.array_equal(P0, ref.kf.P)
 
 
-def _states_after_walking(seed: int, use_mag: bool = True):
+def _state_while_walking(seed: int):
+    """A calibrator 30 s into a simulated walk, and the integrals of its next filter epoch."""
     from estimator.sim import simulate_walk
 
     w = simulate_walk("pocket", 40.0, seed)
-    cal = Calibrator(_python_config(use_mag=use_mag))
-    cal.push(w.t_s, w.gyro_rad_s, w.accel_m_s2, w.mag_uT if use_mag else None)
-    return cal, w
+    rows = np.column_stack([w.t_s, w.gyro_rad_s, w.accel_m_s2, w.mag_uT])
+    cal = Calibrator(_python_config())
+    cal.push(w.t_s[:3000], w.gyro_rad_s[:3000], w.accel_m_s2[:3000], w.mag_uT[:3000])
+    cal.finish()
+    ep, _, _ = cal._mechanize(rows[3000:3030])
+    return cal, ep
 
 
-def test_propagation_matches_phi_p_phi_transpose():
-    cal, w = _states_after_walking(3)
-    ep, _, _ = cal._mechanize(np.column_stack([w.t_s, w.gyro_rad_s, w.accel_m_s2, w.mag_uT])[-30:] +
-                              np.r_[1000.0, np.zeros(9)])
-    a, b = copy.deepcopy(cal), copy.deepcopy(cal)
-    a._propagate(ep)                 # the oracle: P <- sym(Phi P Phi^T + Q)
-    b.kf.P = np.zeros_like(b.kf.P)
-    b._propagate(ep)                 # with P = 0 the same call leaves exactly diag(Q)
-    Q = np.diag(b.kf.P).copy()
-    assert np.array_equal(np.diag(Q), b.kf.P)
-    P_c = _core.propagate(cal.kf.P, a._Phi, Q)
-    scale = np.sqrt(np.outer(np.diag(a.kf.P), np.diag(a.kf.P))) + 1e-300
-    assert np.max(np.abs(P_c - a.kf.P) / scale) < 1e-12
+@pytest.mark.parametrize("seed", [3, 4])
+def test_propagation_matches_phi_p_phi_transpose(seed):
+    """The Phi that ``Calibrator._propagate`` builds and the P it propagates; the oracle is its own
+    numpy expression, sym(Phi P Phi^T + diag Q). Agreement within 1e-12 of |Phi| |P| |Phi|^T (the
+    size of the terms summed: cancellation in the position block makes a plain relative bound
+    meaningless)."""
+    cal, ep = _state_while_walking(seed)
+    P0 = cal.kf.P.copy()
+    cal._propagate(ep)               # fills cal._Phi for this epoch
+    Phi = cal._Phi.copy()
+    assert np.count_nonzero(Phi) < 0.25 * Phi.size  # the structure the kernel relies on
+    Q = np.random.default_rng(seed).uniform(0.0, 1e-4, P0.shape[0])
+    ref = Phi @ P0 @ Phi.T
+    ref[np.diag_indices_from(ref)] += Q
+    ref = 0.5 * (ref + ref.T)
+    P_c = _core.propagate(P0, Phi, Q)
+    bound = 1e-12 * (np.abs(Phi) @ np.abs(P0) @ np.abs(Phi).T + np.diag(Q)) + 1e-300
+    assert np.all(np.abs(P_c - ref) <= bound)
     assert np.array_equal(P_c, P_c.T)
-    assert np.count_nonzero(a._Phi) < 0.25 * a._Phi.size  # the structure the kernel relies on
 
 
 def _spd(rng, n: int) -> np.ndarray:
