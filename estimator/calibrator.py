@@ -58,17 +58,18 @@ class CalibratorConfig:
     use_zero_rate: bool = True               # beyond the paper: zero-rate update when lying still
     # scale-factor errors: "off" (not modelled), "consider" (Schmidt: carried in the covariance, so
     # the bias sigma accounts for them, never corrected) or "learn" (consider until the bias sigma is
-    # below scale_learning_bias_sigma_dps, estimated from then on). The gyro's are considered: left
-    # out, a 0.5 % error at the 100-300 deg/s of a dangling arm made the bias sigma over-optimistic
-    # (3-sigma coverage 0.62 on a simulated walk); learnt, they wander on real walks (Nexus 5:
-    # learnt -0.3..+0.8 % against -0.1/-0.4/+0.1 % fitted from its static poses). The accelerometer's
-    # made no measurable difference and cost time.
-    gyro_scale: str = "consider"
+    # below scale_learning_bias_sigma_dps, estimated from then on). Real parts are 1-3 % per axis
+    # (the Nexus 5 is better: |s| <= 0.4 % from its static poses), so the prior is 2 % and learnt:
+    # on the hard simulator (1-3 % drawn per axis) a 0.5 % prior gave bias NEES 7 and 3-sigma
+    # coverage >= 0.95 on 13 of 30 walks, 2 % learnt NEES 3.1 and 20 of 30 (considered: 20, but 0.6 %
+    # false publishes on the Tyrex walks); on the Tyrex walks the wider sigma publishes fewer axes
+    # (63 -> 42 %). The accelerometer's made no measurable difference and cost time.
+    gyro_scale: str = "learn"
     accel_scale: str = "off"
     # priors (1 sigma)
     gyro_bias_sigma0_dps: float = 6.0        # biases of up to 10 deg/s are learnt without retuning
     accel_bias_sigma0_m_s2: float = 0.2
-    gyro_scale_sigma0: float = 0.005         # factory-trimmed consumer MEMS (Nexus 5: |s| <= 0.4 %)
+    gyro_scale_sigma0: float = 0.02         # consumer MEMS: 1-3 % per axis
     accel_scale_sigma0: float = 0.01
     att_sigma0_deg: float = 5.0
     vel_sigma0_m_s: float = 1.0
@@ -81,6 +82,7 @@ class CalibratorConfig:
     accel_bias_rw_m_s2_sqrt_s: float = 0.001
     scale_tau_s: float = 36000.0
     v_walk_rw_m_s_sqrt_s: float = 0.15       # walking speed changes
+    v_walk_restart_sigma_m_s: float = 1.5    # v_walk sigma when moving starts after a still period
     v_walk_turn_gain: float = 1.0            # extra v_walk noise from the turn-rate uncertainty
     turn_rate_tau_s: float = 1.0             # averaging of the device's yaw rate (~ one stride)
     hard_iron_rw_uT_sqrt_s: float = 0.01
@@ -358,6 +360,11 @@ class Calibrator:
         # ---- constraints: each builds its z, H, R (constraints.py); applied in order -----------
         window_kind = _WINDOW_BY_STATE[ms.state]
         if window_kind != self._window_kind:
+            if self._window_kind == "anchor" and cfg.v_walk_restart_sigma_m_s > 0:
+                # a walk (re)starts: the walker's velocity is new, not the 0 it was held at while
+                # still (a random walk of 0.15 m/s/sqrt(s) cannot follow 0 -> 1.3 m/s in a stride)
+                s2 = cfg.v_walk_restart_sigma_m_s**2
+                self.kf.reset_block(SL.v_walk, np.diag([s2, s2, 0.0]))
             self.start_window(window_kind, t_end)
         view = EpochView(t_end, ms, C_nb, blk, window_kind, t_end - self._window_t0, mag_sample, q_at_mag)
         self._records = records
