@@ -104,6 +104,9 @@ def test_simulate_realism_hard(tmp_path):
     assert not np.array_equal(data[:, 1:4], simulate_walk("ear", 30.0, 2, final_static_s=8.0).gyro_rad_s)
     meta, _, _ = _read_table(tmp_path / "h.truth.csv")
     assert meta["realism"] == "hard"
+    np.testing.assert_array_equal([float(x) for x in meta["gyro_scale_error"].split(",")], ref.gyro_scale_error)
+    np.testing.assert_array_equal(np.array([float(x) for x in meta["gyro_misalignment"].split(",")]).reshape(3, 3),
+                                  ref.gyro_misalignment)
     with pytest.raises(SystemExit) as ex:
         main(["simulate", "--context", "ear", "--duration", "30", "--seed", "2", "-o", str(out), "--realism", "x"])
     assert ex.value.code == 2

@@ -103,6 +103,12 @@ def run(args: argparse.Namespace) -> int:
         truth_meta = {k: v for k, v in meta.items() if k != "truth"}
         truth_meta["bias_units"] = "rad/s (bias = measured - true rate, body frame)"
         truth_meta["attitude"] = "q_nb Hamilton wxyz, body -> NED; position/velocity NED m, m/s"
+        truth_meta["gyro_scale_error"] = ",".join(repr(float(x)) for x in walk.gyro_scale_error)
+        if walk.gyro_misalignment.any():
+            truth_meta["gyro_misalignment"] = ",".join(repr(float(x)) for x in walk.gyro_misalignment.ravel())
+            truth_meta["gyro_model"] = "measured = (I + diag(scale) + misalignment, row-major) @ true rate + bias"
+        if walk.pauses_s:
+            truth_meta["pauses_s"] = ";".join(f"{a:.3f}-{b:.3f}" for a, b in walk.pauses_s)
         _write_truth(truth_path(out), walk, truth_meta)
     except OSError as err:
         raise GyrocalError(f"{err.filename or out}: cannot write: {err.strerror or err}") from None
