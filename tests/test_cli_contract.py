@@ -44,13 +44,14 @@ def test_replay_gyro_scale_option_reaches_the_filter(walk_csv, tmp_path):
     import argparse
     import json
 
-    from app.commands.args import add_calibrator_arguments
-    from estimator.calibrator import SCALE_MODES
+    from app.commands.args import DEFAULT_GYRO_SCALE, add_calibrator_arguments
+    from estimator.calibrator import SCALE_MODES, CalibratorConfig
 
     parser = argparse.ArgumentParser()
     add_calibrator_arguments(parser)
     choices = next(a.choices for a in parser._actions if a.dest == "gyro_scale")
     assert tuple(choices) == SCALE_MODES  # the CLI offers exactly the estimator's modes
+    assert DEFAULT_GYRO_SCALE == CalibratorConfig().gyro_scale  # and defaults to the estimator's default
     path, _ = walk_csv
     reports = {}
     for mode in SCALE_MODES:

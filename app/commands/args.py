@@ -46,13 +46,17 @@ def add_latitude_argument(p: argparse.ArgumentParser) -> None:
                         "for a device held flat: set it in the southern hemisphere), default 45")
 
 
+DEFAULT_GYRO_SCALE = "learn"  # CalibratorConfig's default (a test checks the two agree)
+
+
 def add_calibrator_arguments(p: argparse.ArgumentParser, no_mag_help: str = "ignore the magnetometer") -> None:
     """The calibrator's options, the same on replay, validate and compare (read by ``config_from_args``).
     The --gyro-scale choices are ``estimator.calibrator.SCALE_MODES``, written out here so that parsing
     the command line does not import numpy (a test checks the two agree)."""
     p.add_argument("--accel-coupling", choices=("tight", "loose"), default="tight")
-    p.add_argument("--gyro-scale", choices=("off", "consider", "learn"), default="consider",
-                   help="gyro scale factors: not modelled, carried in the uncertainty (default), or estimated")
+    p.add_argument("--gyro-scale", choices=("off", "consider", "learn"), default=DEFAULT_GYRO_SCALE,
+                   help="gyro scale factors (2 %% prior): not modelled, carried in the uncertainty, or carried "
+                        "and then estimated once the biases settle (default)")
     p.add_argument("--no-mag", action="store_true", help=no_mag_help)
     add_latitude_argument(p)
 
@@ -74,5 +78,5 @@ def config_from_args(args):
     from estimator.calibrator import CalibratorConfig
 
     return CalibratorConfig(accel_coupling=args.accel_coupling, use_mag=not args.no_mag,
-                            gyro_scale=getattr(args, "gyro_scale", "consider"),
+                            gyro_scale=getattr(args, "gyro_scale", DEFAULT_GYRO_SCALE),
                             latitude_deg=float(getattr(args, "latitude", 45.0)))

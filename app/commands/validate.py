@@ -27,7 +27,7 @@ from drivers.errors import GyrocalError
 from estimator.scoring import score_estimates
 
 from ..replay import replay_recording, replay_summary
-from .args import add_calibrator_arguments, config_from_args, dps_triplet, span
+from .args import DEFAULT_GYRO_SCALE, add_calibrator_arguments, config_from_args, dps_triplet, span
 from .inputs import load_input, reference_from_files, resolve_reference
 
 DEG = math.pi / 180.0
@@ -75,7 +75,7 @@ def validate_one(path: str, opts: dict) -> dict:
                                                          file_ref=opts.get("file_ref"), truth=truth)
     cfg = config_from_args(argparse.Namespace(accel_coupling=opts.get("accel_coupling", "tight"),
                                               no_mag=opts.get("no_mag", False),
-                                              gyro_scale=opts.get("gyro_scale", "consider"),
+                                              gyro_scale=opts.get("gyro_scale", DEFAULT_GYRO_SCALE),
                                               latitude=opts.get("latitude", 45.0)))
     res = replay_recording(rec, inject_gyro_bias_dps=opts.get("inject"), config=cfg,
                            progress=opts.get("progress", False))
