@@ -257,9 +257,9 @@ class PocketPose(_Pose):
     tremor_gain = 0.2
     hand_held = False
     wander_gain = 0.3
-    heel_gain = 2.6
-    heel_rot_gain = 2.6
-    ring_gain = (1.5, 1.0)
+    heel_gain = 3.4
+    heel_rot_gain = 2.0
+    ring_gain = (1.75, 1.0)
 
     def __init__(self, rng: np.random.Generator) -> None:
         self.anchor = np.array([0.0, 0.10, 0.0])
@@ -420,7 +420,7 @@ class WalkMotion:
         if r.pointing_wander:
             q = streams["pointing_wander"]
             self.wander = _BandSines(q, _split(uniform(q, r.wander_rms_deg), (1.0, 1.0, 1.0)), 0.02, 0.3, n=4, tilt=0.5)
-            head = _BandSines(q, _split(uniform(q, r.head_rms_deg), (1.0, 0.6, 0.0)), 0.05, 0.5, n=4, tilt=0.5)
+            head = _BandSines(q, _split(uniform(q, r.head_rms_deg), (1.0, 1.0, 0.0)), 0.05, 0.5, n=4, tilt=0.5)
             self.poses["ear"].head = lambda t, h=head: h(t)[:, :2]
         if r.heel_strike:
             q = streams["heel_strike"]
