@@ -162,13 +162,15 @@ def _thread_cpu_s(native_id: int) -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
-def live_share(device: str = "emu:icm42688?odr=1000", seconds: float = 20.0, view: bool = True) -> dict:
+def live_share(device: str = "emu:icm42688?odr=1000", seconds: float = 20.0, view: bool = True,
+               core: str = "default") -> dict:
     """A live run of an emulator at its real rate, the view open: samples/s delivered, drops, and the
     CPU share of the calibrator's thread and of the whole process (one core = 1.0)."""
     from app.pipeline import Pipeline, open_device
+    from estimator.calibrator import CalibratorConfig
 
     src, _ = open_device(device, duration_s=seconds + 10.0)
-    pipe = Pipeline(src)
+    pipe = Pipeline(src, config=None if core == "default" else CalibratorConfig(core=core))
     bench_view = None
     if view:
         from app.view import BenchView
@@ -183,7 +185,7 @@ def live_share(device: str = "emu:icm42688?odr=1000", seconds: float = 20.0, vie
     s1, c1, p1, w1 = pipe.stats.calibrator_samples, _thread_cpu_s(cal_thread.native_id), time.process_time(), \
         time.monotonic()
     st = pipe.stats
-    out = {"device": device, "view": view, "samples_per_s": (s1 - s0) / (w1 - w0),
+    out = {"device": device, "view": view, "core": core, "samples_per_s": (s1 - s0) / (w1 - w0),
            "calibrator_cpu_share": (c1 - c0) / (w1 - w0), "process_cpu_share": (p1 - p0) / (w1 - w0),
            "calibrator_dropped_batches": st.calibrator_dropped_batches, "dropped_before": st.dropped_before,
            "non_increasing": st.non_increasing, "samples": st.samples, "calibrator_samples": st.calibrator_samples}
@@ -252,17 +254,20 @@ def speed_section(md=lambda line="": None, live: bool = True, live_s: float = 20
        f"{fc['help_s'] * 1e3:.0f} ms in-process, {'loading' if fc['help_loads_core'] else 'not loading'} the core.")
     md()
     if live:
-        r = live_share(seconds=live_s)
-        figures["live"] = r
-        print(f"\nLive {r['device']} with the view open, {live_s:.0f} s: {r['samples_per_s']:.0f} samples/s into the "
-              f"calibrator, calibrator thread {100 * r['calibrator_cpu_share']:.1f} % of one core (target <= 10 %), "
-              f"whole process {100 * r['process_cpu_share']:.1f} %; calibrator batches skipped "
-              f"{r['calibrator_dropped_batches']}, device-side gaps {r['dropped_before']}")
-        md(f"**1 kHz live** ({r['device']}, real rate, view open, {live_s:.0f} s): {r['samples_per_s']:.0f} samples/s "
-           f"through the calibrator; its thread uses {100 * r['calibrator_cpu_share']:.1f} % of one core (target <= 10 %), "
-           f"the whole process {100 * r['process_cpu_share']:.1f} %; {r['calibrator_dropped_batches']} calibrator "
-           f"batches skipped, {r['dropped_before']} samples lost device-side.")
-        md()
+        figures["live"] = []
+        for core in cores():
+            r = live_share(seconds=live_s, core=core)
+            figures["live"].append(r)
+            print(f"\nLive {r['device']} with the view open, {core} core, {live_s:.0f} s: {r['samples_per_s']:.0f} "
+                  f"samples/s into the calibrator, calibrator thread {100 * r['calibrator_cpu_share']:.1f} % of one "
+                  f"core (target <= 10 %), whole process {100 * r['process_cpu_share']:.1f} %; calibrator batches "
+                  f"skipped {r['calibrator_dropped_batches']}, device-side gaps {r['dropped_before']}")
+            md(f"**1 kHz live** ({r['device']}, real rate, view open, {core} core, {live_s:.0f} s): "
+               f"{r['samples_per_s']:.0f} samples/s through the calibrator; its thread uses "
+               f"{100 * r['calibrator_cpu_share']:.1f} % of one core (target <= 10 %), the whole process "
+               f"{100 * r['process_cpu_share']:.1f} %; {r['calibrator_dropped_batches']} calibrator batches skipped, "
+               f"{r['dropped_before']} samples lost device-side.")
+            md()
     return figures
 
 
