@@ -67,11 +67,11 @@ Measured with the tables above (hard simulated walks against the Tyrex walks of 
   rather than easier, and left alone because `Realism.legacy()` must keep the base walk.
 - **Slow band, 0-0.5 Hz.** With `turns` the heading rate is 26-33 deg/s RMS (real 23-45) and the
   0-0.5 Hz rate power is comparable, except dangling (0.65x). The 0-0.5 Hz specific force is
-  larger than real for hold, dangling and pocket (tilt and turn accelerations) and about 0.55x at
+  larger than real for hold, dangling and pocket (tilt and turn accelerations) and about 0.7x at
   the ear (the real Phoning walks tilt the phone more).
 - **3-40 Hz: comparable.** The heel-strike jolt and the limb ringing after it were fitted per pose
-  to these bands: rate and specific force within about 0.75-1.5x of the real medians, except the
-  pocket's 10-40 Hz specific force (0.55x). There is no model of the sensor's own low-pass filter.
+  to these bands: rate and specific force within about 0.9-1.7x of the real medians, except the
+  dangling rate in 10-40 Hz (0.5x). There is no model of the sensor's own low-pass filter.
 - **Magnetic disturbances.** Every hard walk has dipole sources of Dist-walk size: the largest
   |m| deviation is comparable (215-372 uT median against 232-460), the 5-95 % ranges of |m| and dip
   are comparable or larger for hold and dangling and about half for ear and pocket. On the real
