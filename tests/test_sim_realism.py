@@ -318,3 +318,19 @@ def test_twisty_route_turns_as_often_as_the_tyrex_walks():
         for a, b, ramp in m.pauses:  # no turn while standing
             assert not np.any((m.turns[:, 0] < b + ramp) & (m.turns[:, 0] + m.turns[:, 1] > a))
     assert min(rms_twisty) > 30.0 and np.mean(rms_twisty) > 1.3 * np.mean(rms_legacy), (rms_twisty, rms_legacy)
+
+
+def test_realism_check_metrics():
+    """benchmarks.sim_realism measures what it says: band power of a known sine, the sim's cadence."""
+    from benchmarks.sim_realism import band_power, walk_metrics
+
+    t = np.arange(0.0, 60.0, 1.0 / 200.0)
+    x = np.column_stack([2.0 * np.sin(2 * np.pi * 5.0 * t), 0.5 * np.sin(2 * np.pi * 0.2 * t + 1.0), np.zeros_like(t)])
+    p = band_power(x, 200.0)
+    np.testing.assert_allclose(p, [0.125, 0.0, 2.0, 0.0], atol=0.01)
+    w = walk("pocket", 3, LEGACY.with_(gait_randomness=True), duration=90.0, rate_hz=200.0)
+    m = _motion("pocket", 3, LEGACY.with_(gait_randomness=True), duration=90.0)
+    sel = (w.t_s > 8.0) & (w.t_s < w.static_start_s - 3.0)
+    got = walk_metrics(w.t_s[sel], w.gyro_rad_s[sel], w.accel_m_s2[sel], w.mag_uT[sel], w.mag_hard_iron_uT)
+    assert abs(got["cadence_hz"] - m.gait.f_step_hz) < 0.05 * m.gait.f_step_hz, (got["cadence_hz"], m.gait.f_step_hz)
+    assert got["mag_norm_range_uT"] < 30.0  # legacy 5-20 uT anomalies only
