@@ -28,6 +28,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from . import _core
 from .alignment import level_only
 from .earth import DEG, earth_rate_n_rad_s, normal_gravity_m_s2
 from .constraints import EpochView, Observation, default_constraints
@@ -132,6 +133,9 @@ class CalibratorConfig:
     # saved calibration used as prior (rad/s), optional
     prior_gyro_bias_rad_s: tuple[float, float, float] | None = None
     prior_gyro_bias_sigma_rad_s: tuple[float, float, float] | None = None
+    # "compiled": mechanization, covariance propagation and updates in C (estimator/_core.py);
+    # "python": the plain-Python reference (the oracle; measured: the same estimates within 1e-12 rad/s)
+    core: str = "compiled"
 
 
 @dataclass
@@ -161,6 +165,11 @@ class Calibrator:
         for name in ("gyro_scale", "accel_scale"):
             if getattr(cfg, name) not in SCALE_MODES:
                 raise ValueError(f"{name} must be one of {', '.join(SCALE_MODES)}")
+        if cfg.core not in _core.CORES:
+            raise ValueError(f"core must be one of {', '.join(_core.CORES)}")
+        if cfg.core == "compiled":
+            _core.load()  # a clear error now, not at the first epoch, when it was not built
+        self._compiled = cfg.core == "compiled"
         self._gyro_scale_on = cfg.gyro_scale != "off"
         self._accel_scale_on = cfg.accel_scale != "off"
         lat = cfg.latitude_deg * DEG
@@ -282,7 +291,7 @@ class Calibrator:
         setd(SL.gyro_scale, cfg.gyro_scale_sigma0 if self._gyro_scale_on else 0.0)
         setd(SL.accel_scale, cfg.accel_scale_sigma0 if self._accel_scale_on else 0.0)
         setd(SL.v_walk, [1.5, 1.5, 0.0])  # vertical held at zero: walking on a level floor
-        self.kf = ErrorStateFilter(P0)
+        self.kf = ErrorStateFilter(P0, core=cfg.core)
         self.kf.clone(SL.r_clone, SL.pos)
         self.kf.consider[SL.gyro_scale] = True
         self.kf.consider[SL.accel_scale] = True
@@ -462,6 +471,8 @@ class Calibrator:
     # ------------------------------------------------------------------ mechanization
     def _mechanize(self, blk: np.ndarray):
         """Strapdown over the epoch's samples (plain floats); returns the epoch integrals."""
+        if self._compiled:
+            return self._mechanize_compiled(blk)
         bgx, bgy, bgz = (float(v) for v in self.bg)
         sgx, sgy, sgz = (float(v) for v in self.sg)
         bax, bay, baz = (float(v) for v in self.ba)
@@ -563,6 +574,23 @@ class Calibrator:
                     np.array(((F0, F1, F2), (F3, F4, F5), (F6, F7, F8))), np.array((fn0, fn1, fn2)), yaw)
         return ep, mag_sample, q_at_mag
 
+    def _mechanize_compiled(self, blk: np.ndarray):
+        """``_mechanize`` in C (estimator/_core.py): the same floating-point operations, bit for bit."""
+        (self.q_nb, self.v_n, self.r_n, self._last_t, C, Cw, Cf, fn, T, yaw, v_end, mag_row, q_at_mag,
+         gaps) = _core.mechanize(blk, self.bg, self.sg, self.ba, self.sa, self.w_ie_n, self.g,
+                                 self.nominal_dt, self._gyro_scale_on, self._accel_scale_on,
+                                 self.q_nb, self.v_n, self.r_n, self._last_t)
+        for dt in gaps:  # P is not read in the loop, so the gaps can be applied after it, in order
+            self.n_gaps += 1
+            self._gap(dt)
+        self.n_samples += blk.shape[0]
+        vN, vE, vD = v_end
+        self._v_sum += (vN, vE, vD)
+        self._v_sq += (vN * vN, vE * vE, vD * vD)
+        self._v_n += 1
+        mag_sample = blk[mag_row, 7:10].copy() if mag_row >= 0 else None
+        return _Epoch(T, C, Cw, Cf, fn, yaw), mag_sample, q_at_mag
+
     def _gap(self, dt: float) -> None:
         """A gap in the data: the motion during it is unknown, so inflate attitude and velocity."""
         self._sigma_out = None
@@ -627,9 +655,12 @@ class Calibrator:
             f_h = math.hypot(float(ep.fn[0]), float(ep.fn[1]))
             q_h = (cfg.heading_coupling_noise * min(1.0, s_head) * f_h) ** 2
             Q[SL.vel.start:SL.vel.start + 2] += q_h
-        P = Phi @ self.kf.P @ Phi.T
-        P[self._diag] += Q
-        self.kf.P = 0.5 * (P + P.T)
+        if self._compiled:  # sym(Phi P Phi^T + diag Q) in C, over Phi's non-zeros
+            self.kf.P = _core.propagate(self.kf.P, Phi, Q)
+        else:
+            P = Phi @ self.kf.P @ Phi.T
+            P[self._diag] += Q
+            self.kf.P = 0.5 * (P + P.T)
 
     def _setup_propagation(self) -> None:
         cfg = self.cfg

@@ -15,6 +15,7 @@ import math
 
 import numpy as np
 
+from . import _core
 from .layout import N_STATES
 from .types import UpdateRecord
 
@@ -28,9 +29,12 @@ class ErrorStateFilter:
     """Covariance of the error state and the measurement update. The error state itself is always
     zero between updates (closed loop): each accepted update returns ``dx`` for injection."""
 
-    def __init__(self, P0: np.ndarray) -> None:
+    def __init__(self, P0: np.ndarray, core: str = "python") -> None:
         if P0.shape != (N_STATES, N_STATES):
             raise ValueError(f"P0 must be {N_STATES}x{N_STATES}")
+        if core not in _core.CORES:
+            raise ValueError(f"core must be one of {', '.join(_core.CORES)}")
+        self._compiled = core == "compiled"
         self.P = np.array(P0, dtype=float)
         self.consider = np.zeros(N_STATES, dtype=bool)
         self._consider_key = b""
@@ -58,6 +62,8 @@ class ErrorStateFilter:
         z = np.asarray(z, dtype=float).reshape(-1)
         m = z.shape[0]
         R = np.asarray(R, dtype=float)
+        if self._compiled:
+            return self._update_compiled(t_s, name, z, H, R, gate, reason_if_ok)
         PHt = self.P @ H.T
         S = H @ PHt
         if R.ndim == 1:
@@ -103,6 +109,22 @@ class ErrorStateFilter:
         else:
             self.P = self.P - K @ PHt.T  # optimal gain: P - K S K^T (symmetrised per epoch)
         return dx, UpdateRecord(t_s, name, tuple(z.tolist()), S_diag, nis, m, R_diag, True, reason_if_ok)
+
+    def _update_compiled(self, t_s, name, z, H, R, gate, reason_if_ok):
+        """``update`` in C (estimator/_core.py): the same gain, gate and consider handling."""
+        m = z.shape[0]
+        R_diag = tuple((R if R.ndim == 1 else np.diag(R)).tolist())
+        limit = CHI2_999.get(m, 3.0 * m + 10.0)
+        status, nis, S_diag, dx, P = _core.update(self.P, H, R, z, self.consider, gate, limit)
+        zt = tuple(z.tolist())
+        if status == 1:
+            return None, UpdateRecord(t_s, name, zt, S_diag, math.inf, m, R_diag, False,
+                                      "singular innovation covariance")
+        if status == 2:
+            return None, UpdateRecord(t_s, name, zt, S_diag, nis, m, R_diag, False,
+                                      f"gate: NIS {nis:.1f} > {limit:.1f}")
+        self.P = P
+        return dx, UpdateRecord(t_s, name, zt, S_diag, nis, m, R_diag, True, reason_if_ok)
 
     # --- structural edits -------------------------------------------------------------------
     def clone(self, dst: slice, src: slice) -> None:
