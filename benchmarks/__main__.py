@@ -34,6 +34,26 @@ def mocap_section(jobs: int = 2) -> None:
         md(line)
 
 
+def hard_sim_section(quick: bool = False) -> None:
+    """The hard simulator, with and without the magnetometer (benchmarks/hard_sim.py)."""
+    from .hard_sim import CONTEXTS, DURATION_S, SEEDS, hard_sim_rows, table_lines
+
+    seeds = SEEDS[:1] if quick else SEEDS
+    print(f"\nHard simulator: {len(CONTEXTS)} contexts x {len(seeds)} seeds, every realism switch on")
+    lines = table_lines(hard_sim_rows(True, seeds=seeds), hard_sim_rows(False, seeds=seeds))
+    print("\n".join(lines))
+    md(f"**Hard simulator** ({len(CONTEXTS)} contexts x seeds {seeds[0]}-{seeds[-1]}, {DURATION_S:.0f} s walks, "
+       "`Realism.hard()`: a swaying standing start (never lying still), gait randomness, heel strikes, pauses, "
+       "turns, gyro scale 1-3 % plus cross-axis, accelerometer errors, magnetic disturbances like the Tyrex Dist "
+       "walks on every walk; +3/-3/+3 deg/s injected; scored until the final rest). Convergence = time after which "
+       "|error| stays < 0.2 deg/s ('-': not by the end); coverage = share of epochs after 20 s with |error| <= "
+       "3 sigma on all axes.")
+    md()
+    for line in lines:
+        md(line)
+    md()
+
+
 def real_recordings():
     """(label, path, reference_rad_s) for every shared real recording with a reference in its own
     static periods (found by the reference detector, as `gyrocal validate` does). The Tyrex walks have
@@ -210,25 +230,6 @@ def devices_section() -> None:
     md()
 
 
-def extra_seeds_table(dur: float, seeds=(3, 4, 5, 6)) -> None:
-    """The same walks with seeds never used while tuning: how typical seeds 1-2 are."""
-    rows = sim_table(seeds=seeds, duration_s=dur)
-    print(f"\nSeeds {seeds[0]}-{seeds[-1]} (never used for tuning)")
-    print_sim_table(rows)
-    md(f"**Seeds {seeds[0]}-{seeds[-1]}**, never used while tuning (same walks otherwise), worst per context:")
-    md()
-    md("| context | worst conv (s) | worst RMS (deg/s) | lowest 3-sigma coverage | walks meeting <= 60 s and <= 0.10 |")
-    md("|---|---|---|---|---|")
-    for ctx in SIM_CONTEXTS:
-        rs = [r for r in rows if r.context == ctx]
-        conv = np.array([[r.axes[a]["conv_time_s"] for a in "xyz"] for r in rs], float)
-        rms = np.array([[r.axes[a]["rms_after_conv"] for a in "xyz"] for r in rs], float)
-        ok = sum(1 for c, e in zip(conv, rms) if not np.isnan(c).any() and c.max() <= 60.0 and np.nanmax(e) <= 0.10)
-        worst_conv = "not converged" if np.isnan(conv).any() else f"{conv.max():.1f}"
-        md(f"| {ctx} | {worst_conv} | {np.nanmax(rms):.3f} | {min(r.coverage for r in rs):.2f} | {ok}/{len(rs)} |")
-    md()
-
-
 def main() -> None:
     ap = argparse.ArgumentParser(prog="python -m benchmarks")
     ap.add_argument("--quick", action="store_true", help="one seed, 120 s walks")
@@ -237,6 +238,7 @@ def main() -> None:
                     help="skip the browser/view benchmark (~80 s) and the 1 kHz live run with the view (~25 s)")
     ap.add_argument("--no-devices", action="store_true", help="skip the emulated-device accuracy table")
     args = ap.parse_args()
+    hard_sim_section(quick=args.quick)
     seeds = (1,) if args.quick else (1, 2)
     dur = 120.0 if args.quick else 180.0
     print(f"Simulator: {len(SIM_CONTEXTS)} contexts x {len(seeds)} seeds, {dur:.0f} s walks, +3/-3/+3 deg/s "
@@ -248,10 +250,11 @@ def main() -> None:
     nconv = int(np.isnan(conv).sum())
     print(f"worst convergence {np.nanmax(conv):.1f} s (target <= 60), {nconv} axis(es) not converged; "
           f"worst RMS {np.nanmax(rms):.3f} deg/s (target <= 0.10), mean {np.nanmean(rms):.3f}")
-    md(f"**Simulator** ({len(SIM_CONTEXTS)} contexts x {len(seeds)} seeds, {dur:.0f} s walks, +3/-3/+3 deg/s "
-       "injected, scored until the final rest: the bias is learnt while walking). Convergence = time after "
-       "which |error| stays < 0.2 deg/s; RMS after convergence; 3-sigma coverage = share of epochs after 10 s "
-       "with |error| <= 3 sigma on all axes.")
+    md(f"**Legacy simulator** (the earlier rounds' walks: {len(SIM_CONTEXTS)} contexts x {len(seeds)} seeds, "
+       f"{dur:.0f} s, +3/-3/+3 deg/s injected). They open with the device lying still, so the zero-rate update "
+       "fixes the biases in about a second: kept to show that case, not as evidence of learning while walking. "
+       "Convergence = time after which |error| stays < 0.2 deg/s; RMS after convergence; 3-sigma coverage = "
+       "share of epochs after 10 s with |error| <= 3 sigma on all axes.")
     md()
     md("| context | seed | conv x (s) | conv y | conv z | RMS x (deg/s) | RMS y | RMS z | 3-sigma coverage |")
     md("|---|---|---|---|---|---|---|---|---|")
@@ -264,8 +267,6 @@ def main() -> None:
     md(f"Worst convergence {np.nanmax(conv):.1f} s (target <= 60 s), worst RMS {np.nanmax(rms):.3f} deg/s "
        f"(target <= 0.10), mean RMS {np.nanmean(rms):.3f} deg/s; {nconv} axis(es) not converged.")
     md()
-    if not args.quick:
-        extra_seeds_table(dur)
     mocap_section()
     anchors_table()
     speed_table(live=not args.no_view)
