@@ -119,6 +119,7 @@ class CalibratorConfig:
     mag_max_dev: float = 0.25               # refuse when |B| or the dip is off by more than this share
     mag_fit_max_residual_uT: float = 4.0    # hard-iron fit: residual of the kept samples
     mag_fit_max_h_sigma_uT: float = 1.2     # hard-iron fit: sigma of its horizontal part
+    mag_fit_ransac_trials: int = 40         # hard-iron fit: RANSAC subsets before the trimmed fit
     mag_min_arc_spread: float = 0.06        # heading diversity needed before the hard-iron fit
     mag_mode: str = "heading"               # "vector" (3-D field) or "heading" (east component only)
     mag_persist_alpha: float = 0.3          # EMA weight of the normalised heading innovation (~1 s)
@@ -300,6 +301,7 @@ class Calibrator:
         self.motion = MotionDetector(rate, self.g)
         self._setup_propagation()
         self.mag_collector = HardIronCollector(min_arc_spread=cfg.mag_min_arc_spread,
+                                               ransac_trials=cfg.mag_fit_ransac_trials,
                                                max_residual_uT=cfg.mag_fit_max_residual_uT,
                                                max_horizontal_sigma_uT=cfg.mag_fit_max_h_sigma_uT,
                                                latitude_deg=cfg.latitude_deg)

@@ -56,8 +56,11 @@ class HardIronCollector:
                  prior_sigma_uT: float = 300.0, max_horizontal_sigma_uT: float = 1.2,
                  max_residual_uT: float = 4.0, min_arc_spread: float = 0.25, latitude_deg: float = 45.0,
                  min_tilt_spread: float = 0.15, field_down_prior_sigma_uT: float = 15.0,
-                 field_range_uT: tuple[float, float] = (22.0, 67.0), max_rounds: int = 8) -> None:
+                 field_range_uT: tuple[float, float] = (22.0, 67.0), max_rounds: int = 8,
+                 ransac_trials: int = 0, ransac_inlier_uT: float = 4.0) -> None:
         self.max_rounds = max_rounds
+        self.ransac_trials = ransac_trials
+        self.ransac_inlier_uT = ransac_inlier_uT
         self.m = np.zeros((max_pairs, 3))
         self.d = np.zeros((max_pairs, 3))
         self.t = np.zeros(max_pairs)
@@ -107,7 +110,12 @@ class HardIronCollector:
         # least-squares start so far that trimming around it keeps the wrong pairs), then the
         # pairs within 3 robust sigma of the current fit, until the set stops changing
         keep = np.ones(n, dtype=bool)
-        for rnd in range(self.max_rounds):
+        start = 0
+        if self.ransac_trials > 0:
+            consensus = self._consensus(m, d, fixed_down)
+            if consensus is not None and consensus.sum() >= self.min_pairs:
+                keep, start = consensus, 1  # the MAD rounds go on from the consensus set
+        for rnd in range(start, self.max_rounds):
             sol = self._solve(m[keep], d[keep], fixed_down)
             if sol is None:
                 self.last_reason = "singular fit"
@@ -155,6 +163,34 @@ class HardIronCollector:
             return None
         self.last_reason = "ok"
         return HardIronFit(h, cov, B_mean, float(x[4]), rms, int(keep.sum()), down_sigma, cov_hd)
+
+    def _consensus(self, m: np.ndarray, d: np.ndarray, fixed_down: bool) -> np.ndarray | None:
+        """RANSAC: fits on small random subsets (three runs of four consecutive pairs); the pairs
+        within ``ransac_inlier_uT`` of the fit that most pairs agree with. A field disturbed on more than half of the pairs (walking
+        past magnets for most of a minute) defeats a trimmed least-squares start, but the clean
+        pairs still agree on one sphere and dip while the disturbed ones agree on none.
+        Deterministic: the subsets come from a generator seeded with the number of pairs."""
+        n = m.shape[0]
+        blocks, length = 3, 4  # a disturbance lasts seconds: consecutive pairs are clean or not together
+        if n < 4 * blocks * length:
+            return None
+        rng = np.random.default_rng(n)
+        best, best_key = None, None
+        for _ in range(self.ransac_trials):
+            starts = rng.choice(n - length + 1, size=blocks, replace=False)
+            idx = (starts[:, None] + np.arange(length)[None, :]).ravel()
+            sol = self._solve(m[idx], d[idx], fixed_down)
+            if sol is None:
+                continue
+            x = sol[0]
+            res = m - x[:3]
+            B = np.linalg.norm(res, axis=1)
+            dev = np.maximum(np.abs(B - float(np.median(B[idx]))), np.abs(np.einsum("ij,ij->i", res, d) - x[4]))
+            inl = dev <= self.ransac_inlier_uT
+            key = (int(inl.sum()), -float(np.median(dev)))
+            if best_key is None or key > best_key:
+                best, best_key = inl, key
+        return best
 
     def _solve(self, m: np.ndarray, d: np.ndarray, fixed_down: bool):
         """Linear least squares of the sphere and dip rows: (x = [h, c, B_down], N, dh/dB_down)."""

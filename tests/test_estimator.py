@@ -408,6 +408,40 @@ def test_hard_iron_fit_leaves_out_a_disturbance_passed_while_collecting():
     assert np.all(np.abs(disturbed.hard_iron_uT - clean.hard_iron_uT) < 0.1)
 
 
+def test_hard_iron_fit_finds_the_clean_field_when_most_pairs_are_disturbed():
+    """Walking past magnets for most of the collection (as in the Tyrex Dist walks): 60 % of the
+    pairs carry a disturbance of 15-150 uT. The clean 40 % agree on one sphere and dip; RANSAC finds
+    them where the trimmed least-squares start alone keeps a wrong fit or none."""
+    from estimator.magcal import HardIronCollector
+
+    def rz(a):
+        return np.array([[math.cos(a), -math.sin(a), 0.0], [math.sin(a), math.cos(a), 0.0], [0.0, 0.0, 1.0]])
+
+    def rx(a):
+        return np.array([[1.0, 0.0, 0.0], [0.0, math.cos(a), -math.sin(a)], [0.0, math.sin(a), math.cos(a)]])
+
+    h = np.array([-35.0, 52.0, -6.0])
+    m_n = np.array([28.0, 0.0, 43.0])
+    fits = {}
+    for trials in (0, 40):
+        col = HardIronCollector(min_arc_spread=0.12, ransac_trials=trials)
+        rng = np.random.default_rng(7)
+        for k in range(300):
+            C_nb = rz(math.radians(300.0) * k / 300) @ rx(0.6 * math.sin(2 * math.pi * k / 3.7)) @ rx(-1.2)
+            d_n = np.zeros(3)
+            if (k // 10) % 5 < 3:  # 3 s of every 5 s near a source, a new one each time
+                src = np.random.default_rng(k // 10).normal(0.0, 1.0, 3)
+                d_n = src / np.linalg.norm(src) * (15.0 + 135.0 * ((k // 10) % 7) / 6)
+            col.add(0.3 * k, C_nb.T @ (m_n + d_n) + h + rng.normal(0.0, 0.5, 3), C_nb[2, :])
+        fits[trials] = col.fit()
+    robust = fits[40]
+    assert robust is not None and robust.n < 140
+    assert np.all(np.abs(robust.hard_iron_uT - h) < 1.0), robust.hard_iron_uT
+    assert abs(robust.field_uT - np.linalg.norm(m_n)) < 1.0
+    plain = fits[0]
+    assert plain is None or np.max(np.abs(plain.hard_iron_uT - h)) > 2.0
+
+
 def test_hard_iron_fit_with_attitude_diversity_fits_the_dip_from_the_data():
     from estimator.magcal import HardIronCollector
     from estimator.rotation import quat_from_rotvec, quat_to_dcm
