@@ -174,23 +174,53 @@ class HardIronCollector:
         blocks, length = 3, 4  # a disturbance lasts seconds: consecutive pairs are clean or not together
         if n < 4 * blocks * length:
             return None
+        if self.ransac_trials <= 0:
+            return None
         rng = np.random.default_rng(n)
-        best, best_key = None, None
-        for _ in range(self.ransac_trials):
-            starts = rng.choice(n - length + 1, size=blocks, replace=False)
-            idx = (starts[:, None] + np.arange(length)[None, :]).ravel()
-            sol = self._solve(m[idx], d[idx], fixed_down)
-            if sol is None:
-                continue
-            x = sol[0]
-            res = m - x[:3]
-            B = np.linalg.norm(res, axis=1)
-            dev = np.maximum(np.abs(B - float(np.median(B[idx]))), np.abs(np.einsum("ij,ij->i", res, d) - x[4]))
-            inl = dev <= self.ransac_inlier_uT
-            key = (int(inl.sum()), -float(np.median(dev)))
-            if best_key is None or key > best_key:
-                best, best_key = inl, key
-        return best
+        starts = rng.integers(0, n - length + 1, size=(self.ransac_trials, blocks))
+        idx = (starts[:, :, None] + np.arange(length)[None, None, :]).reshape(self.ransac_trials, -1)
+        X = self._solve_batch(m[idx], d[idx], fixed_down)  # (trials, 5): all subsets at once
+        if X is None:
+            return None
+
+        # each candidate's field strength: the median over its own subset
+        B_ref = np.median(np.linalg.norm(m[idx] - X[:, None, :3], axis=2), axis=1)
+        # score every candidate on at most 300 of the samples, then take the winner's inliers
+        sel = np.arange(0, n, max(1, n // 300))
+        res = m[None, sel, :] - X[:, None, :3]
+        dev = np.maximum(np.abs(np.linalg.norm(res, axis=2) - B_ref[:, None]),
+                         np.abs(np.einsum("kij,ij->ki", res, d[sel]) - X[:, 4:5]))
+        count = (dev <= self.ransac_inlier_uT).sum(axis=1)
+        k = int(np.lexsort((np.median(dev, axis=1), -count))[0])  # most inliers, then smallest median
+        res = m - X[k, :3]
+        dev_k = np.maximum(np.abs(np.linalg.norm(res, axis=1) - B_ref[k]), np.abs(np.einsum("ij,ij->i", res, d) - X[k, 4]))
+        return dev_k <= self.ransac_inlier_uT
+
+    def _solve_batch(self, m: np.ndarray, d: np.ndarray, fixed_down: bool) -> np.ndarray | None:
+        """``_solve`` for a stack of subsets (K, s, 3): the solutions x (K, 5), the same equations."""
+        K, n, _ = m.shape
+        mean = m.mean(axis=1)
+        scale = 2.0 * (np.linalg.norm(m - mean[:, None, :], axis=2).mean(axis=1) + 1e-6)
+        A1 = np.concatenate([2.0 * m, np.ones((K, n, 1)), np.zeros((K, n, 1))], axis=2) / scale[:, None, None]
+        y1 = np.einsum("kij,kij->ki", m, m) / scale[:, None]
+        A2 = np.concatenate([d, np.zeros((K, n, 1)), np.ones((K, n, 1))], axis=2)
+        y2 = np.einsum("kij,kij->ki", m, d)
+        reg = np.zeros((K, 3, 5))
+        reg[:, :, :3] = np.eye(3) / self.prior_sigma
+        A = np.concatenate([A1, A2, reg], axis=1)
+        y = np.concatenate([y1, y2, mean / self.prior_sigma], axis=1)
+        if fixed_down:
+            y = y - A[:, :, 4] * self.field_down_prior
+            A = A[:, :, :4]
+        N = np.einsum("kri,krj->kij", A, A)
+        b = np.einsum("kri,kr->ki", A, y)
+        try:
+            x = np.linalg.solve(N, b[:, :, None])[:, :, 0]
+        except np.linalg.LinAlgError:
+            return None
+        if fixed_down:
+            x = np.concatenate([x, np.full((K, 1), self.field_down_prior)], axis=1)
+        return x
 
     def _solve(self, m: np.ndarray, d: np.ndarray, fixed_down: bool):
         """Linear least squares of the sphere and dip rows: (x = [h, c, B_down], N, dh/dB_down)."""
