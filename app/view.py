@@ -1164,7 +1164,7 @@ def run_view_app(args, *, device: str | None = None, built=None) -> int:
     """``gyrocal live`` (not headless) and ``gyrocal demo``: pipeline + view until duration/Ctrl-C.
 
     ``built``: (pipeline, recorder, estimates_writer, sim_meta) made by the caller (the demo's own
-    feed); default ``cmd_live.build_pipeline(args)``. The first stdout line is JSON
+    feed); default ``app.session.build_pipeline(args)``. The first stdout line is JSON
     ``{"url": ..., "port": ...}`` (for scripts and tests)."""
     from .session import StopFlag as _StopFlag, build_pipeline, summary_lines
 

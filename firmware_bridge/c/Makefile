@@ -1,6 +1,6 @@
 # Reference firmware of the gyrocal dev-board bridge (portable C99).
 #   make test     host unit tests against ../vectors/vectors.json (run by pytest: tests/test_firmware*.py)
-#   make virtual_board   the host port used by firmware_bridge/virtual_board.py (emu:bridge)
+#   make virtual_board   the host port used by drivers/emul/serial_virtual_board.py (emu:bridge)
 #   make cross    the core for a Cortex-M0+ (arm-none-eabi-gcc), prints flash/RAM use
 #   port/pico/    Raspberry Pi Pico port (builds only with the pico-sdk, see port/pico/CMakeLists.txt)
 CC ?= cc

@@ -5,7 +5,7 @@
  * The unmodified firmware core (bridge_app + bridge_mpu6050) reads an emulated MPU-6050 register
  * file (mpu6050_sim) through its injected bus functions and writes bridge frames into a
  * pseudo-terminal master (fd given with --fd); host commands are read from the same fd.
- * Physical signals come from the Python side (firmware_bridge/virtual_board.py) over pipes:
+ * Physical signals come from the Python side (drivers/emul/serial_virtual_board.py) over pipes:
  *
  *   stdout (board -> Python): request  = u64 first_sample_time_us, u32 period_us, u32 count (LE)
  *   stdin  (Python -> board): response = count x 7 f64 LE (accel xyz m/s^2, gyro xyz rad/s, temp C),
