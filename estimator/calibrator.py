@@ -130,7 +130,7 @@ class CalibratorConfig:
     publish_stable_s: float = 20.0
     publish_stable_k: float = 1.0
     publish_nis_max: float = 3.0
-    scale_learning_bias_sigma_dps: float = 0.15
+    scale_learning_bias_sigma_dps: float = 0.3  # scale factors learnt once every bias sigma is below
     # saved calibration used as prior (rad/s), optional
     prior_gyro_bias_rad_s: tuple[float, float, float] | None = None
     prior_gyro_bias_sigma_rad_s: tuple[float, float, float] | None = None
