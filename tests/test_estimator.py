@@ -380,14 +380,16 @@ def test_hard_iron_fit_of_a_phone_held_flat_keeps_a_plausible_field_and_an_hones
     assert abs(err_z) < 10.0 and sig_z > 5.0 and abs(err_z) < 3.0 * sig_z  # uncertain, and says so
 
 
+def rz(a):
+    return np.array([[math.cos(a), -math.sin(a), 0.0], [math.sin(a), math.cos(a), 0.0], [0.0, 0.0, 1.0]])
+
+
+def rx(a):
+    return np.array([[1.0, 0.0, 0.0], [0.0, math.cos(a), -math.sin(a)], [0.0, math.sin(a), math.cos(a)]])
+
+
 def test_hard_iron_fit_leaves_out_a_disturbance_passed_while_collecting():
     from estimator.magcal import HardIronCollector
-
-    def rz(a):
-        return np.array([[math.cos(a), -math.sin(a), 0.0], [math.sin(a), math.cos(a), 0.0], [0.0, 0.0, 1.0]])
-
-    def rx(a):
-        return np.array([[1.0, 0.0, 0.0], [0.0, math.cos(a), -math.sin(a)], [0.0, math.sin(a), math.cos(a)]])
 
     h = np.array([-35.0, 52.0, -6.0])
     m_n = np.array([28.0, 0.0, 43.0])
@@ -413,12 +415,6 @@ def test_hard_iron_fit_finds_the_clean_field_when_most_pairs_are_disturbed():
     pairs carry a disturbance of 15-150 uT. The clean 40 % agree on one sphere and dip; RANSAC finds
     them where the trimmed least-squares start alone keeps a wrong fit or none."""
     from estimator.magcal import HardIronCollector
-
-    def rz(a):
-        return np.array([[math.cos(a), -math.sin(a), 0.0], [math.sin(a), math.cos(a), 0.0], [0.0, 0.0, 1.0]])
-
-    def rx(a):
-        return np.array([[1.0, 0.0, 0.0], [0.0, math.cos(a), -math.sin(a)], [0.0, math.sin(a), math.cos(a)]])
 
     h = np.array([-35.0, 52.0, -6.0])
     m_n = np.array([28.0, 0.0, 43.0])

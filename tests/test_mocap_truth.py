@@ -11,12 +11,9 @@ import pytest
 
 from app.cli import main
 
+from .shared_data import MOCAP, TYREX_ROOT, needs_mocap
+
 DEG = math.pi / 180.0
-TYREX_ROOT = Path(__file__).resolve().parents[2] / "shared" / "data" / "real" / "tyrex-attitude-smartphones"
-if not TYREX_ROOT.is_dir():
-    TYREX_ROOT = Path("/work/shared/data/real/tyrex-attitude-smartphones")
-MOCAP = TYREX_ROOT / "mocap-truth.json"
-needs_mocap = pytest.mark.skipif(not MOCAP.is_file(), reason="shared Tyrex data not present")
 WALK = "Guillaume_Nexus5_NoDist_Phoning"
 
 

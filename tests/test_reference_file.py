@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import json
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -14,12 +13,9 @@ from app.io.reference_file import BiasReference, is_bias_reference_file, read_re
 from drivers.errors import InputFormatError
 from estimator.scoring import reference_on, score_against_truth, summarise_truth_scores
 
+from .shared_data import MOCAP, TYREX_ROOT, needs_mocap
+
 DEG = math.pi / 180.0
-TYREX_ROOT = Path(__file__).resolve().parents[2] / "shared" / "data" / "real" / "tyrex-attitude-smartphones"
-if not TYREX_ROOT.is_dir():
-    TYREX_ROOT = Path("/work/shared/data/real/tyrex-attitude-smartphones")
-MOCAP = TYREX_ROOT / "mocap-truth.json"
-needs_mocap = pytest.mark.skipif(not MOCAP.is_file(), reason="shared Tyrex data not present")
 
 
 # --- reader round trips --------------------------------------------------------------------------
