@@ -117,14 +117,20 @@ def zero_rate_consistent(page, want: bool, motions: tuple[str, ...], timeout_s: 
     return False
 
 
+def _with_one_retry(scenario, tmp_path):
+    """Run ``scenario`` (it starts its own demo and page); on an assertion failure run it once more,
+    fresh; a second failure fails the test."""
+    try:
+        scenario(tmp_path / "try1")
+    except AssertionError as first:
+        print(f"first attempt failed ({first!r}); retrying once with a fresh demo")
+        scenario(tmp_path / "try2")
+
+
 def test_demo_in_browser(tmp_path):
     """One page on the live demo. Software WebGL on a 2-core box can starve the page for seconds, so
     the whole scenario gets one fresh retry (new demo, new page); a second failure fails."""
-    try:
-        _demo_scenario(tmp_path / "try1")
-    except AssertionError as first:
-        print(f"first attempt failed ({first!r}); retrying once with a fresh demo")
-        _demo_scenario(tmp_path / "try2")
+    _with_one_retry(_demo_scenario, tmp_path)
 
 
 def _demo_scenario(tmp_path):
@@ -248,11 +254,7 @@ def test_first_screen_at_two_sizes(tmp_path):
     """1280x800 and 1920x1080: everything to watch on the first screen, updating; then the README
     screenshot at 1400x900 with a reference marked during the standing start. One fresh retry, as
     above."""
-    try:
-        _first_screen_scenario(tmp_path / "try1")
-    except AssertionError as first:
-        print(f"first attempt failed ({first!r}); retrying once with a fresh demo")
-        _first_screen_scenario(tmp_path / "try2")
+    _with_one_retry(_first_screen_scenario, tmp_path)
 
 
 def _first_screen_scenario(tmp_path):

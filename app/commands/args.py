@@ -61,6 +61,20 @@ def add_calibrator_arguments(p: argparse.ArgumentParser, no_mag_help: str = "ign
     add_latitude_argument(p)
 
 
+def add_reference_arguments(p: argparse.ArgumentParser) -> None:
+    """Where the reference bias comes from, the same on validate and compare (read by
+    ``inputs.resolve_reference`` and ``inputs.reference_from_files``)."""
+    p.add_argument("--reference", metavar="START:END", type=span,
+                   help="reference period in s from the recording's start (default: detect the "
+                        "quasi-static period at the end)")
+    p.add_argument("--reference-file", metavar="F", action="append",
+                   help="a ground truth (mocap-truth.json, a JSON {bias_deg_s, sigma_deg_s} or a CSV "
+                        "t,bias_x,bias_y,bias_z[,sigma_x,...] in rad/s), or static recording(s) of the same "
+                        "device whose static periods give the reference (repeat to average several)")
+    p.add_argument("--reference-walk", metavar="NAME",
+                   help="the walk of a mocap-truth.json (default: the input folder's name)")
+
+
 def add_device_arguments(p: argparse.ArgumentParser) -> None:
     """The device options of live and record (read by ``app.session.build_pipeline``)."""
     p.add_argument("--device", required=True, metavar="URI",

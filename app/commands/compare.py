@@ -25,7 +25,7 @@ from estimator.scoring import score_estimates
 from ..baselines import BASELINES, baseline_available, hold_onto
 from ..replay import replay_recording
 from ..report import jsonable
-from .args import add_calibrator_arguments, config_from_args, dps_triplet, span
+from .args import add_calibrator_arguments, add_reference_arguments, config_from_args, dps_triplet
 from .inputs import load_input, resolve_reference
 
 __all__ = ["compare_recording", "run_methods", "missing_methods", "format_table", "EXTRA_HINT"]
@@ -140,14 +140,7 @@ def format_table(result: dict, notes: dict[str, str] | None = None) -> list[str]
 
 def add_arguments(p) -> None:
     p.add_argument("input", help="a recording (any format validate reads)")
-    p.add_argument("--reference", metavar="START:END", type=span,
-                   help="reference period in s from the recording's start (default: the quasi-static "
-                        "period at the end)")
-    p.add_argument("--reference-file", metavar="F", action="append",
-                   help="a ground truth (mocap-truth.json, a small JSON or a bias CSV in rad/s), or static "
-                        "recording(s) of the same device for the reference (repeat to average)")
-    p.add_argument("--reference-walk", metavar="NAME",
-                   help="the walk of a mocap-truth.json (default: the input folder's name)")
+    add_reference_arguments(p)
     p.add_argument("--json", metavar="OUT.json", help="write the figures as JSON")
     p.add_argument("--band-dps", type=float, default=0.2, help="convergence band (deg/s)")
     p.add_argument("--inject-gyro-bias-dps", metavar="X,Y,Z", type=dps_triplet,

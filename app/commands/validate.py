@@ -27,7 +27,7 @@ from drivers.errors import GyrocalError
 from estimator.scoring import score_estimates
 
 from ..replay import replay_recording, replay_summary
-from .args import DEFAULT_GYRO_SCALE, add_calibrator_arguments, config_from_args, dps_triplet, span
+from .args import DEFAULT_GYRO_SCALE, add_calibrator_arguments, add_reference_arguments, config_from_args, dps_triplet
 from .inputs import load_input, reference_from_files, resolve_reference
 
 DEG = math.pi / 180.0
@@ -35,15 +35,7 @@ DEG = math.pi / 180.0
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("input", help="a recording, or a folder of recordings (batch)")
-    p.add_argument("--reference", metavar="START:END", type=span,
-                   help="reference period in s from the recording's start (default: detect the "
-                        "quasi-static period at the end)")
-    p.add_argument("--reference-file", metavar="F", action="append",
-                   help="a ground truth (mocap-truth.json, a JSON {bias_deg_s, sigma_deg_s} or a CSV "
-                        "t,bias_x,bias_y,bias_z[,sigma_x,...] in rad/s), or static recording(s) of the same "
-                        "device whose static periods give the reference (repeat to average several)")
-    p.add_argument("--reference-walk", metavar="NAME",
-                   help="the walk of a mocap-truth.json (default: the input folder's name)")
+    add_reference_arguments(p)
     p.add_argument("--inject-gyro-bias-dps", metavar="X,Y,Z", type=dps_triplet)
     p.add_argument("--band-dps", type=float, default=0.2, help="convergence band (deg/s)")
     p.add_argument("--json", metavar="OUT.json", help="write the figures (batch: the summary) as JSON")
