@@ -78,7 +78,10 @@ class CalibratorConfig:
     gyro_arw_dps_sqrt_hz: float = 0.02       # includes unmodelled errors (quantisation, timing)
     accel_vrw_m_s2_sqrt_hz: float = 0.02
     gyro_bias_tau_s: float = 3600.0
-    gyro_bias_rw_dps_sqrt_s: float = 0.008   # drift of the bias (temperature, instability)
+    # drift of the bias (temperature, instability). 0.008 made the sigma of plain Tyrex walks
+    # pessimistic (bias NEES 0.3-2 of 3) and published 50 % of walk-axes; 0.006: 63 %, coverage
+    # still >= 0.95 on all 20; 0.004: 78 % but coverage 0.92 on one Dist walk
+    gyro_bias_rw_dps_sqrt_s: float = 0.006
     accel_bias_tau_s: float = 3600.0
     accel_bias_rw_m_s2_sqrt_s: float = 0.001
     scale_tau_s: float = 36000.0
@@ -122,6 +125,12 @@ class CalibratorConfig:
     mag_fit_ransac_trials: int = 40         # hard-iron fit: RANSAC subsets before the trimmed fit
     mag_min_arc_spread: float = 0.06        # heading diversity needed before the hard-iron fit
     mag_mode: str = "heading"               # "vector" (3-D field) or "heading" (east component only)
+    # A disturbed environment: where many readings are refused (norm or dip off), the accepted ones
+    # near them are disturbed too, below the threshold. Every R is inflated by 1 + gain * the share
+    # of refused readings (EMA over ~15 s). Tyrex walks: 3-sigma coverage >= 0.95 on 17 -> 20 of 20
+    # (the Dist walks), worst RMS 0.32 -> 0.24 deg/s; hard simulator: coverage 20 -> 24 of 30.
+    mag_env_gain: float = 8.0
+    mag_env_alpha: float = 0.02
     mag_persist_alpha: float = 0.3          # EMA weight of the normalised heading innovation (~1 s)
     mag_persist_max: float = 1.3            # |EMA| above this (3 sigma of a white sequence): disturbed
     mag_persist_max_s: float = 3.0          # longer than this it is the filter's heading, not the field

@@ -257,8 +257,9 @@ class AccelLoose(Constraint):
 class Magnetometer(Constraint):
     """Level 2: heading (or the whole field vector) from the magnetometer, with the hard iron
     learnt online; evaluated before use: a disturbed field (norm, dip, a heading innovation that
-    stays one-signed) is refused, and a field model that the data keep refusing is dropped and
-    learnt again."""
+    stays one-signed) is refused; where many readings are refused, the accepted ones get a wider R
+    (they are the edges of the same disturbances); a field model that the data keep refusing is
+    dropped and learnt again."""
 
     name = "mag"
 
@@ -266,9 +267,11 @@ class Magnetometer(Constraint):
         self.ok_ema = 1.0
         self.nu_ema = 0.0
         self.persist_t0: float | None = None
+        self.dist_ema = 0.0   # share of readings refused as disturbed (EMA)
 
     def reset(self) -> None:
         self.ok_ema, self.nu_ema, self.persist_t0 = 1.0, 0.0, None
+        self.dist_ema = 0.0
 
     def observe(self, cal, ep):
         cfg = cal.cfg
@@ -297,12 +300,14 @@ class Magnetometer(Constraint):
         dip = float(C_nb[2, :] @ mc) / max(norm, 1e-6)
         d_norm = abs(norm - ref)
         d_dip = abs(dip - cal.field_nd[1] / max(ref, 1e-6)) * ref
-        sig = cfg.mag_sigma_uT + 1.0 * d_norm + 1.0 * d_dip
+        sig = (cfg.mag_sigma_uT + 1.0 * d_norm + 1.0 * d_dip) * (1.0 + cfg.mag_env_gain * self.dist_ema)
         H = np.zeros((3, N_STATES))
         H[:, SL.att] = C_nb.T @ skew(m_n)
         H[:, SL.mag_hard_iron] = I3
         H[:, SL.mag_field] = C_nb.T[:, [0, 2]]
-        if d_norm > cfg.mag_max_dev * ref or d_dip > cfg.mag_max_dev * ref:
+        disturbed = d_norm > cfg.mag_max_dev * ref or d_dip > cfg.mag_max_dev * ref
+        self.dist_ema += cfg.mag_env_alpha * (float(disturbed) - self.dist_ema)
+        if disturbed:
             return Observation(z, H, np.full(3, sig**2), innovation_var=(math.nan,) * 3,
                                reject=f"mag disturbed: |B| off by {d_norm:.1f} uT, dip by {d_dip:.1f} uT")
         if cfg.mag_mode != "heading":
