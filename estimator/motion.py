@@ -89,7 +89,8 @@ class MotionDetector:
         x = x / (x.std(axis=0) + 1e-9)
         n = self.n
         spec = np.fft.rfft(x, n=2 * n, axis=0)
-        ac = np.fft.irfft((spec * spec.conj()).real, axis=0)[:n].sum(axis=1)
+        ac_ch = np.fft.irfft((spec * spec.conj()).real, axis=0)[:n]
+        ac = ac_ch.sum(axis=1)
         ac = ac / (ac[0] + 1e-12)  # biased estimate: favours the shortest lag of equal peaks
         # the stride (two steps) is the device's period; natural strides last 0.8-1.45 s
         lo, hi = int(0.75 * self.rate_hz), min(n - 2, int(1.7 * self.rate_hz))
@@ -103,7 +104,11 @@ class MotionDetector:
             if seg[i] >= seg[i - 1] and seg[i] >= seg[i + 1] and seg[i] >= 0.85 * best:
                 k = i + lo
                 break
-        peak = float(ac[k]) * n / (n - k)
+        # the periodicity at that lag: of all channels together, or of |f| alone, whichever is
+        # higher. Every step jolts |f|, so |f| repeats at the stride whatever the hand does; the
+        # rates of a phone held in front of a slow walker (texting, phoning) follow the hand and
+        # diluted the mean to 0.1-0.3 (Tyrex: "walking" on 8-28 % of such walks, 45-97 % with |f|)
+        peak = max(float(ac[k]), float(ac_ch[k, 0] / (ac_ch[0, 0] + 1e-12))) * n / (n - k)
         # parabolic refinement of the lag
         if 0 < k < n - 1:
             a, b, c = ac[k - 1], ac[k], ac[k + 1]
