@@ -79,9 +79,11 @@ class CalibratorConfig:
     accel_vrw_m_s2_sqrt_hz: float = 0.02
     gyro_bias_tau_s: float = 3600.0
     # drift of the bias (temperature, instability). 0.008 made the sigma of plain Tyrex walks
-    # pessimistic (bias NEES 0.3-2 of 3) and published 50 % of walk-axes; 0.006: 63 %, coverage
-    # still >= 0.95 on all 20; 0.004: 78 % but coverage 0.92 on one Dist walk
-    gyro_bias_rw_dps_sqrt_s: float = 0.006
+    # pessimistic (bias NEES 0.3-2 of 3) and held publishing back; with the |f| stride detector,
+    # 0.008 / 0.006 / 0.005 / 0.004 publish 57 / 68 / 77 / 78 % of walk-axes, all with coverage
+    # >= 0.95 on the 20 walks and no false publish; on the hard simulator NEES 2.6 / 2.9 / 3.2 (0.006 /
+    # 0.005 / 0.004), false publishes 1.0 / 1.1 / 2.0 % of epochs (two walks with a bad hard-iron fit)
+    gyro_bias_rw_dps_sqrt_s: float = 0.005
     accel_bias_tau_s: float = 3600.0
     accel_bias_rw_m_s2_sqrt_s: float = 0.001
     scale_tau_s: float = 36000.0
