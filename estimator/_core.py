@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["CORES", "load", "available", "mechanize", "propagate", "update"]
+__all__ = ["CORES", "load", "available", "mechanize", "propagate", "update", "standardize"]
 
 CORES = ("compiled", "python")
 _ffi = None
@@ -146,3 +146,126 @@ def update(P: np.ndarray, H: np.ndarray, R, z, consider: np.ndarray, gate: bool,
     if status != 0:
         return status, float(nis[0]), tuple(s_diag.tolist()), None, None
     return 0, float(nis[0]), tuple(s_diag.tolist()), dx, P_new
+
+
+def standardize(window: np.ndarray) -> np.ndarray:
+    """``((b - b.mean(0)) / ((b - b.mean(0)).std(0) + 1e-9)).T`` of the (n, ch) window ``b``, contiguous
+    (ch, n): MotionDetector._periodicity's normalisation, the same bits."""
+    if _lib is None:
+        load()
+    b = np.ascontiguousarray(window, dtype=float)
+    n, ch = b.shape
+    if ch > 16:
+        raise ValueError("standardize: at most 16 channels")
+    out = np.empty((ch, n))
+    _lib.gc_standardize(_dptr(b), n, ch, _dptr(out))
+    return out
+
+
+class Workspace:
+    """One calibrator's preallocated buffers and their cffi pointers, for the per-epoch calls
+    (``epoch``, ``propagate_epoch``): the functions above allocate theirs on every call, which cost
+    more than the C they wrap. Not shared between calibrators.
+
+    ``acc`` holds the integrals of the current filter epoch (C[9] W[9] F[9] fn[3] T yaw), summed in C
+    epoch by epoch exactly as the Python core sums its ``_Epoch``s."""
+
+    def __init__(self, n_states: int, lay, Qrate: np.ndarray, par_const) -> None:
+        self.n = n_states
+        self.par = np.empty(19)
+        self.par[12:19] = par_const  # w_ie_n (3), g, nominal_dt, scale_g, scale_a
+        self.st = np.empty(11)
+        self.out = np.empty(40)
+        self.gaps = np.empty(256)
+        self.acc = np.zeros(32)
+        self.first = True  # the next epoch starts a filter epoch: acc = its integrals
+        self.lay = np.array(lay, dtype=np.intc)
+        self.prm = np.zeros(34)
+        self.Qrate = np.ascontiguousarray(Qrate, dtype=float).copy()
+        self.Phi = np.empty((n_states, n_states))
+        self.Q = np.empty(n_states)
+        self.work = np.empty(2 * n_states * n_states)
+        self.idx = np.empty(n_states * n_states, dtype=np.intc)
+        self.cnt = np.empty(n_states, dtype=np.intc)
+        self._pointers()
+
+    def _pointers(self) -> None:
+        """The cffi pointers of the buffers and numpy views of ``acc`` (rebuilt after unpickling)."""
+        self._ffi, self._lib = load()
+        fb = self._ffi.from_buffer
+        self._p = {k: fb("double[]", getattr(self, k)) for k in
+                   ("par", "st", "out", "gaps", "acc", "prm", "Qrate", "Phi", "Q", "work")}
+        self._p["lay"] = fb("int[]", self.lay)
+        self._p["idx"] = fb("int[]", self.idx)
+        self._p["cnt"] = fb("int[]", self.cnt)
+        self._v = (None, None, None, None)  # (v_sum, v_sq, their pointers): rebound arrays get new ones
+        acc = self.acc
+        # the filter epoch's integrals C, C diag(omega), C diag(f) (3x3) and f_n (3,), views of acc
+        self.acc_views = (acc[0:9].reshape(3, 3), acc[9:18].reshape(3, 3), acc[18:27].reshape(3, 3), acc[27:30])
+
+    def __getstate__(self):
+        return {k: v for k, v in self.__dict__.items() if k not in ("_ffi", "_lib", "_p", "_v", "acc_views")}
+
+    def __setstate__(self, state) -> None:
+        self.__dict__.update(state)
+        self._pointers()
+
+    def epoch(self, blk: np.ndarray, bg, sg, ba, sa, q_nb, v_n, r_n, last_t: float, v_sum: np.ndarray,
+              v_sq: np.ndarray):
+        """``mechanize`` over one output epoch, the integrals added into ``acc`` and the velocity
+        statistics into ``v_sum``, ``v_sq`` (float64 (3,) arrays, in place).
+
+        Returns (q_nb, v_n, r_n, last_t, mag_row, q_at_mag, gaps)."""
+        blk = np.ascontiguousarray(blk, dtype=float)
+        n = blk.shape[0]
+        if blk.ndim != 2 or blk.shape[1] != 10:
+            raise ValueError("epoch: blk must be (n, 10)")
+        if n > self.gaps.shape[0]:
+            self.gaps = np.empty(n)
+            self._p["gaps"] = self._ffi.from_buffer("double[]", self.gaps)
+        par = self.par
+        par[0:3] = bg
+        par[3:6] = sg
+        par[6:9] = ba
+        par[9:12] = sa
+        self.st[:] = (*q_nb, *v_n, *r_n, last_t)
+        vs = self._v
+        if v_sum is not vs[0] or v_sq is not vs[1]:
+            for a in (v_sum, v_sq):
+                if a.dtype != np.float64 or a.shape != (3,) or not a.flags.c_contiguous:
+                    raise ValueError("epoch: v_sum and v_sq must be contiguous float64 (3,) arrays")
+            fb = self._ffi.from_buffer
+            self._v = vs = (v_sum, v_sq, fb("double[]", v_sum), fb("double[]", v_sq))
+        p = self._p
+        n_gaps = self._lib.gc_epoch(self._ffi.from_buffer("double[]", blk), n, p["par"], p["st"], p["out"], p["gaps"],
+                                    p["acc"], 1 if self.first else 0, vs[2], vs[3])
+        self.first = False
+        s = self.st.tolist()
+        o = self.out[35:40].tolist()
+        mag_row = int(o[0])
+        return ((s[0], s[1], s[2], s[3]), s[4:7], s[7:10], s[10], mag_row,
+                (o[1], o[2], o[3], o[4]) if mag_row >= 0 else None,
+                self.gaps[:n_gaps].tolist() if n_gaps else ())
+
+    def propagate_epoch(self, P: np.ndarray, decouple: bool, scale_g: bool, scale_a: bool, decay_bg: float,
+                        decay_ba: float, decay_s: float, rz_c: float, rz_s: float, qvw: float, mag_ready: bool,
+                        q_h: float, FnC: np.ndarray, FnCw: np.ndarray | None) -> np.ndarray:
+        """A new ``sym(Phi P Phi^T + diag(Q))`` with Phi and Q built in C from ``acc`` (the filter
+        epoch's integrals) and these parameters (``Calibrator._propagate``)."""
+        n = self.n
+        P = np.ascontiguousarray(P, dtype=float)
+        if P.shape != (n, n):
+            raise ValueError(f"propagate_epoch: P must be ({n}, {n})")
+        prm = self.prm
+        prm[0:3] = self.par[12:15]
+        prm[3:16] = (1.0 if decouple else 0.0, 1.0 if scale_g else 0.0, 1.0 if scale_a else 0.0, decay_bg,
+                     decay_ba, decay_s, rz_c, rz_s, qvw, 1.0 if mag_ready else 0.0, q_h, 0.0, 0.0)
+        prm[16:25] = FnC.reshape(-1)
+        if FnCw is not None:
+            prm[25:34] = FnCw.reshape(-1)
+        out = np.empty((n, n))
+        p = self._p
+        fb = self._ffi.from_buffer
+        self._lib.gc_propagate_epoch(fb("double[]", P), n, p["acc"], p["lay"], p["prm"], p["Qrate"], p["Phi"],
+                                     p["Q"], fb("double[]", out), p["work"], p["idx"], p["cnt"])
+        return out

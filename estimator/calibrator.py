@@ -298,7 +298,7 @@ class Calibrator:
         self.kf.consider[SL.accel_scale] = True
         self.kf.consider[SL.mag_hard_iron] = True
         self.kf.consider[SL.mag_field] = True
-        self.motion = MotionDetector(rate, self.g)
+        self.motion = MotionDetector(rate, self.g, compiled=self._compiled)
         self._setup_propagation()
         self.mag_collector = HardIronCollector(min_arc_spread=cfg.mag_min_arc_spread,
                                                ransac_trials=cfg.mag_fit_ransac_trials,
@@ -337,7 +337,10 @@ class Calibrator:
         self.epoch_counter += 1
         records: list[UpdateRecord] = []
         active: list[str] = []
-        ep, mag_sample, q_at_mag = self._mechanize(blk)
+        if self._compiled:  # the epoch's integrals are summed into the filter epoch's in C
+            ep, mag_sample, q_at_mag = self._mechanize_compiled(blk, epoch=False)
+        else:
+            ep, mag_sample, q_at_mag = self._mechanize(blk)
         t_end = self._last_t
         # raw rates: the detector uses only their spread (and mean-removed periodicity), which a
         # constant bias does not change; removing the current estimate would put a step into its
@@ -345,16 +348,22 @@ class Calibrator:
         self.motion.push(blk[:, 4:7], blk[:, 1:4])
         if mag_sample is not None:
             self._pending_mag = (mag_sample, q_at_mag)
-        acc = self._ep_acc
-        if acc is None:
-            self._ep_acc = acc = ep
-        else:
-            acc.dt += ep.dt; acc.C += ep.C; acc.Cw += ep.Cw; acc.Cf += ep.Cf; acc.fn += ep.fn
-            acc.yaw_rad += ep.yaw_rad
+        if ep is not None:  # the Python core: the filter epoch's integrals
+            acc = self._ep_acc
+            if acc is None:
+                self._ep_acc = acc = ep
+            else:
+                acc.dt += ep.dt; acc.C += ep.C; acc.Cw += ep.Cw; acc.Cf += ep.Cf; acc.fn += ep.fn
+                acc.yaw_rad += ep.yaw_rad
         if self.epoch_counter % cfg.filter_every != 0:
             return self._state_out(t_end, self._last_motion, (), ())
-        self._ep_acc = None
-        ep = acc
+        if self._compiled:
+            ws = self._ws
+            ep = _Epoch(float(ws.acc[30]), *ws.acc_views, float(ws.acc[31]))  # views: valid in this epoch
+            ws.first = True
+        else:
+            ep = self._ep_acc
+            self._ep_acc = None
         if self._pending_mag is not None:
             mag_sample, q_at_mag = self._pending_mag
             self._pending_mag = None
@@ -576,22 +585,24 @@ class Calibrator:
                     np.array(((F0, F1, F2), (F3, F4, F5), (F6, F7, F8))), np.array((fn0, fn1, fn2)), yaw)
         return ep, mag_sample, q_at_mag
 
-    def _mechanize_compiled(self, blk: np.ndarray):
-        """``_mechanize`` in C (estimator/_core.py): the same floating-point operations, bit for bit."""
-        (self.q_nb, self.v_n, self.r_n, self._last_t, C, Cw, Cf, fn, T, yaw, v_end, mag_row, q_at_mag,
-         gaps) = _core.mechanize(blk, self.bg, self.sg, self.ba, self.sa, self.w_ie_n, self.g,
-                                 self.nominal_dt, self._gyro_scale_on, self._accel_scale_on,
-                                 self.q_nb, self.v_n, self.r_n, self._last_t)
+    def _mechanize_compiled(self, blk: np.ndarray, epoch: bool = True):
+        """``_mechanize`` in C (estimator/_core.py): the same floating-point operations, bit for bit.
+        The epoch's integrals are also added into the filter epoch's in C (``Workspace.acc``);
+        ``epoch=False`` returns None in place of this epoch's ``_Epoch`` (``_process_epoch`` needs none)."""
+        (self.q_nb, self.v_n, self.r_n, self._last_t, mag_row, q_at_mag,
+         gaps) = self._ws.epoch(blk, self.bg, self.sg, self.ba, self.sa, self.q_nb, self.v_n, self.r_n,
+                                self._last_t, self._v_sum, self._v_sq)
         for dt in gaps:  # P is not read in the loop, so the gaps can be applied after it, in order
             self.n_gaps += 1
             self._gap(dt)
         self.n_samples += blk.shape[0]
-        vN, vE, vD = v_end
-        self._v_sum += (vN, vE, vD)
-        self._v_sq += (vN * vN, vE * vE, vD * vD)
         self._v_n += 1
         mag_sample = blk[mag_row, 7:10].copy() if mag_row >= 0 else None
-        return _Epoch(T, C, Cw, Cf, fn, yaw), mag_sample, q_at_mag
+        if not epoch:
+            return None, mag_sample, q_at_mag
+        o = self._ws.out[:32].copy()
+        return (_Epoch(float(o[30]), o[0:9].reshape(3, 3), o[9:18].reshape(3, 3), o[18:27].reshape(3, 3), o[27:30],
+                       float(o[31])), mag_sample, q_at_mag)
 
     def _gap(self, dt: float) -> None:
         """A gap in the data: the motion during it is unknown, so inflate attitude and velocity."""
@@ -611,12 +622,15 @@ class Calibrator:
         if T <= 0:
             return
         Phi = self._Phi
-        Phi[:] = self._I
         Fn = skew(ep.fn)  # integral of [f_n x]
         s_head = math.sqrt(max(float(self.kf.P[SL.att.start + 2, SL.att.start + 2]), 0.0))
         decouple = not cfg.heading_accel_coupling and s_head > cfg.heading_coupling_min_sigma_deg * DEG
         if decouple:
             Fn[:, 2] = 0.0
+        if self._compiled:
+            self._propagate_compiled(ep, T, Fn, s_head, decouple)
+            return
+        Phi[:] = self._I
         Wie = skew(self.w_ie_n) * T
         a, v, r = SL.att, SL.vel, SL.pos
         bg, ba, sg, sa = SL.gyro_bias, SL.accel_bias, SL.gyro_scale, SL.accel_scale
@@ -664,6 +678,31 @@ class Calibrator:
             P[self._diag] += Q
             self.kf.P = 0.5 * (P + P.T)
 
+    def _propagate_compiled(self, ep: _Epoch, T: float, Fn: np.ndarray, s_head: float, decouple: bool) -> None:
+        """``_propagate`` with Phi and Q built in C (``_core.Workspace.propagate_epoch``) element by
+        element as above; the 3x3 products and v_walk's turn stay in numpy (their rounding)."""
+        cfg = self.cfg
+        ws = self._ws
+        if ep.C is not ws.acc_views[0]:  # an epoch from elsewhere (_mechanize): its integrals into acc
+            ws.acc[:] = (*ep.C.ravel(), *ep.Cw.ravel(), *ep.Cf.ravel(), *ep.fn, T, ep.yaw_rad)
+        ang = self._yaw_rate_ema * T
+        c, s_ = math.cos(ang), math.sin(ang)
+        Rz = np.array([[c, -s_, 0.0], [s_, c, 0.0], [0.0, 0.0, 1.0]])
+        self.v_walk = Rz @ self.v_walk
+        speed = math.hypot(float(self.v_walk[0]), float(self.v_walk[1]))
+        turn = cfg.v_walk_turn_gain * speed * (0.05 + 0.3 * abs(self._yaw_rate_ema))
+        qvw = (cfg.v_walk_rw_m_s_sqrt_s**2 + turn**2) * T
+        q_h = 0.0  # added to Q's horizontal velocity when decoupled (+ 0.0: no change)
+        if decouple and cfg.heading_coupling_noise > 0.0:
+            f_h = math.hypot(float(ep.fn[0]), float(ep.fn[1]))
+            q_h = (cfg.heading_coupling_noise * min(1.0, s_head) * f_h) ** 2
+        FnC = 0.5 * Fn @ ep.C
+        FnCw = 0.5 * Fn @ ep.Cw if self._gyro_scale_on else None
+        self.kf.P = ws.propagate_epoch(
+            self.kf.P, decouple, self._gyro_scale_on, self._accel_scale_on, math.exp(-T / cfg.gyro_bias_tau_s),
+            math.exp(-T / cfg.accel_bias_tau_s), math.exp(-T / cfg.scale_tau_s), c, s_, qvw, self.mag_ready, q_h,
+            FnC, FnCw)
+
     def _setup_propagation(self) -> None:
         cfg = self.cfg
         self._I = np.eye(N_STATES)
@@ -679,6 +718,15 @@ class Calibrator:
         q[SL.mag_hard_iron] = cfg.hard_iron_rw_uT_sqrt_s**2
         q[SL.mag_field] = cfg.field_rw_uT_sqrt_s**2
         self._Qrate = q
+        if self._compiled:  # the buffers of the per-epoch C calls
+            blocks = (SL.pos, SL.vel, SL.att, SL.gyro_bias, SL.accel_bias, SL.gyro_scale, SL.accel_scale, SL.v_walk,
+                      SL.mag_hard_iron, SL.mag_field)
+            if [b.stop - b.start for b in blocks] != [3] * 9 + [2]:  # gc_propagate_epoch's block sizes
+                raise RuntimeError("the compiled propagation expects 3-state blocks and a 2-state mag_field")
+            lay = [b.start for b in blocks]
+            self._ws = _core.Workspace(N_STATES, lay, q, (*self.w_ie_n.tolist(), self.g, self.nominal_dt,
+                                            1.0 if self._gyro_scale_on else 0.0, 1.0 if self._accel_scale_on else 0.0))
+            self._Phi = self._ws.Phi  # written by the C: the Phi of the last propagation, as on the Python core
 
     # ------------------------------------------------------------------ constraints helpers
     def start_window(self, kind: str, t_s: float) -> None:

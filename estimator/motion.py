@@ -15,6 +15,13 @@ import math
 
 import numpy as np
 
+from . import _core
+
+try:  # numpy's FFT kernels (the ufuncs behind np.fft.rfft / irfft), for the compiled path
+    from numpy.fft import _pocketfft_umath as _pfu
+except ImportError:  # pragma: no cover - another numpy layout: np.fft then
+    _pfu = None
+
 __all__ = ["MotionDetector", "MotionStats"]
 
 
@@ -48,12 +55,18 @@ class MotionDetector:
         walk_periodicity: float = 0.35,
         walk_accel_m_s2: float = 0.5,
         min_static_s: float = 1.0,
+        compiled: bool = False,
     ) -> None:
         self.rate_hz = rate_hz
         self.g = gravity_m_s2
         self.n = max(32, int(round(window_s * rate_hz)))
         self.n_short = max(8, int(round(short_s * rate_hz)))
-        self.buf = np.zeros((self.n, 4))  # |f|, gx, gy, gz
+        # the window (|f|, gx, gy, gz; the newest row last) is the view _store[_end - n:_end] of a
+        # longer buffer that new rows are appended to: no shift of the whole window every epoch, the
+        # last n rows are moved to the front only when the buffer is full (the same values)
+        self._store = np.zeros((self.n + max(4 * self.n, 1024), 4))
+        self._end = self.n
+        self._compiled = compiled
         self.count = 0
         self.th = (static_gyro_rad_s, static_accel_m_s2, quasi_gyro_rad_s, quasi_accel_m_s2)
         self.walk_periodicity = walk_periodicity
@@ -70,26 +83,45 @@ class MotionDetector:
         k = accel_m_s2.shape[0]
         if k == 0:
             return
-        rows = np.empty((k, 4))
-        rows[:, 0] = np.sqrt(np.einsum("ij,ij->i", accel_m_s2, accel_m_s2))
-        rows[:, 1:] = gyro_rad_s
-        if k >= self.n:
-            self.buf[:] = rows[-self.n:]
+        st, n, end = self._store, self.n, self._end
+        if k >= n:
+            rows = np.empty((k, 4))
+            rows[:, 0] = np.sqrt(np.einsum("ij,ij->i", accel_m_s2, accel_m_s2))
+            rows[:, 1:] = gyro_rad_s
+            st[:n] = rows[-n:]
+            self._end = n
         else:
-            self.buf[:-k] = self.buf[k:]
-            self.buf[-k:] = rows
+            if end + k > st.shape[0]:
+                st[:n] = st[end - n:end]
+                end = n
+            np.sqrt(np.einsum("ij,ij->i", accel_m_s2, accel_m_s2), out=st[end:end + k, 0])
+            st[end:end + k, 1:] = gyro_rad_s
+            self._end = end + k
         self.count += k
         self._period_age += k
         self._new += k
 
+    @property
+    def buf(self) -> np.ndarray:
+        """The long window, oldest row first (a view)."""
+        return self._store[self._end - self.n:self._end]
+
     def _periodicity(self) -> tuple[float, float]:
         """Stride period (s) and autocorrelation peak from the long window."""
-        x = self.buf - self.buf.mean(axis=0)
-        # normalise each channel so gyro and accel contribute alike
-        x = x / (x.std(axis=0) + 1e-9)
         n = self.n
-        spec = np.fft.rfft(x, n=2 * n, axis=0)
-        ac = np.fft.irfft((spec * spec.conj()).real, axis=0)[:n].sum(axis=1)
+        if self._compiled and _pfu is not None:
+            # the same operations (standardisation in C in numpy's order, numpy's own FFT kernels on the
+            # contiguous transposed window, without np.fft's per-call checks), the same bits
+            xt = _core.standardize(self.buf)
+            spec = _pfu.rfft_n_even(xt, 1, out=np.empty((4, n + 1), complex))  # 2n points: even
+            ac = _pfu.irfft((spec * spec.conj()).real, np.reciprocal(float(2 * n)), out=np.empty((4, 2 * n)))
+            ac = ac[:, :n].sum(axis=0)
+        else:
+            x = self.buf - self.buf.mean(axis=0)
+            # normalise each channel so gyro and accel contribute alike
+            x = x / (x.std(axis=0) + 1e-9)
+            spec = np.fft.rfft(x, n=2 * n, axis=0)
+            ac = np.fft.irfft((spec * spec.conj()).real, axis=0)[:n].sum(axis=1)
         ac = ac / (ac[0] + 1e-12)  # biased estimate: favours the shortest lag of equal peaks
         # the stride (two steps) is the device's period; natural strides last 0.8-1.45 s
         lo, hi = int(0.75 * self.rate_hz), min(n - 2, int(1.7 * self.rate_hz))
@@ -99,6 +131,7 @@ class MotionDetector:
         best = float(seg.max())
         # the first local maximum close to the best one (a stride, not three steps)
         k = int(np.argmax(seg)) + lo
+        seg = seg.tolist()  # the same comparisons on Python floats: faster than numpy scalars
         for i in range(1, len(seg) - 1):
             if seg[i] >= seg[i - 1] and seg[i] >= seg[i + 1] and seg[i] >= 0.85 * best:
                 k = i + lo

@@ -351,3 +351,146 @@ int gc_update(const double *P, int n, const double *H, int m, const double *R, i
                 dx[i] = 0.0;
     return 0;
 }
+
+/* ------------------------------------------------------------------ motion detector window
+ * The standardised window of MotionDetector._periodicity, transposed for the FFT: with b the n x ch
+ * window (row-major), x = b - mean(b) and out (ch x n) = (x / (std(x) + 1e-9))^T, per channel, in
+ * numpy's operation order (a column sum runs down the rows from 0.0 (add.reduce along axis 0 of a
+ * C-contiguous array); mean = sum / n; std = sqrt(sum((x - mean(x))^2) / n)), so the same bits.
+ * ch <= 16. */
+void gc_standardize(const double *b, int n, int ch, double *out)
+{
+    double m[16], s[16];
+    if (ch > 16)
+        return;
+    for (int j = 0; j < ch; j++)
+        m[j] = 0.0;
+    for (int i = 0; i < n; i++)
+        for (int j = 0; j < ch; j++)
+            m[j] += b[(long)i * ch + j];
+    for (int j = 0; j < ch; j++) {
+        m[j] = m[j] / (double)n;
+        s[j] = 0.0;
+    }
+    for (int i = 0; i < n; i++)
+        for (int j = 0; j < ch; j++) {
+            double x = b[(long)i * ch + j] - m[j];
+            out[(long)j * n + i] = x;
+            s[j] += x;
+        }
+    for (int j = 0; j < ch; j++) {
+        double mx = s[j] / (double)n, q = 0.0;
+        const double *xj = out + (long)j * n;
+        for (int i = 0; i < n; i++) {
+            double d = xj[i] - mx;
+            q += d * d;
+        }
+        s[j] = sqrt(q / (double)n) + 1e-9;
+    }
+    for (int j = 0; j < ch; j++) {
+        double *xj = out + (long)j * n;
+        for (int i = 0; i < n; i++)
+            xj[i] = xj[i] / s[j];
+    }
+}
+
+/* ------------------------------------------------------------------ one output epoch
+ * gc_mechanize, then what Calibrator._process_epoch does with its result on the Python core:
+ * acc (32: C[9] W[9] F[9] fn[3] T yaw, the filter epoch's integrals) = this epoch's when first != 0,
+ * else acc += this epoch's (element by element, as numpy's acc.C += ep.C ...); the window velocity
+ * statistics v_sum (3) += v_end, v_sq (3) += v_end * v_end. Returns the number of gaps. */
+int gc_epoch(const double *blk, int n, const double *par, double *st, double *out, double *gaps,
+             double *acc, int first, double *v_sum, double *v_sq)
+{
+    int n_gaps = gc_mechanize(blk, n, par, st, out, gaps);
+    if (first)
+        for (int i = 0; i < 32; i++)
+            acc[i] = out[i];
+    else
+        for (int i = 0; i < 32; i++)
+            acc[i] += out[i];
+    for (int i = 0; i < 3; i++) {
+        double v = out[32 + i];
+        v_sum[i] += v;
+        v_sq[i] += v * v;
+    }
+    return n_gaps;
+}
+
+/* ------------------------------------------------------------------ Phi and Q of one filter epoch
+ * Calibrator._propagate's transition matrix and noise from the filter epoch's integrals acc (gc_epoch),
+ * element by element in the Python's operation order, then gc_propagate. Phi and Q are written (n x n,
+ * n) for the caller; work, idx, cnt as gc_propagate.
+ * lay (10 ints): the first index of pos, vel, att, gyro_bias, accel_bias, gyro_scale, accel_scale,
+ *   v_walk, mag_hard_iron, mag_field (estimator/layout.py: 3 states each, mag_field 2).
+ * prm: w_ie_n[3] decouple scale_g scale_a decay_bg decay_ba decay_s Rz_c Rz_s qvw mag_ready q_h
+ *   FnC[9] FnCw[9]                                                         (34)
+ *   where FnC = (0.5 Fn) @ C and FnCw = (0.5 Fn) @ Cw come from numpy (its 3x3 product's rounding).
+ * Qrate: the continuous noise rates (n). */
+void gc_propagate_epoch(const double *P, int n, const double *acc, const int *lay, const double *prm,
+                        const double *Qrate, double *Phi, double *Q, double *Pout, double *work,
+                        int *idx, int *cnt)
+{
+    const double *C = acc, *Cw = acc + 9, *Cf = acc + 18, *fn = acc + 27;
+    const double T = acc[30];
+    const int p = lay[0], v = lay[1], a = lay[2], bg = lay[3], ba = lay[4], sg = lay[5], sa = lay[6];
+    const int vw = lay[7], hi = lay[8], fd = lay[9];
+    const int decouple = prm[3] != 0.0, scale_g = prm[4] != 0.0, scale_a = prm[5] != 0.0;
+    double Fn[9] = {0.0, -fn[2], fn[1], fn[2], 0.0, -fn[0], -fn[1], fn[0], 0.0};
+    double Wie[9] = {0.0, -prm[2], prm[1], prm[2], 0.0, -prm[0], -prm[1], prm[0], 0.0};
+    if (decouple)
+        Fn[2] = Fn[5] = Fn[8] = 0.0;
+    for (int k = 0; k < 9; k++)
+        Wie[k] = Wie[k] * T;
+    for (long k = 0; k < (long)n * n; k++)
+        Phi[k] = 0.0;
+    for (int k = 0; k < n; k++)
+        Phi[(long)k * n + k] = 1.0;
+#define PHI(r, c) Phi[(long)(r) * n + (c)]
+    for (int i = 0; i < 3; i++)
+        for (int j = 0; j < 3; j++) {
+            int k = 3 * i + j;
+            double id = i == j ? 1.0 : 0.0;
+            PHI(a + i, a + j) = id - Wie[k];
+            PHI(a + i, bg + j) = -C[k];
+            PHI(v + i, a + j) = -Fn[k];
+            PHI(v + i, v + j) = id - 2.0 * Wie[k];
+            PHI(v + i, ba + j) = -C[k];
+            PHI(v + i, bg + j) = prm[16 + k];
+            PHI(p + i, v + j) = id * T;
+            PHI(p + i, a + j) = -0.5 * Fn[k] * T;
+            PHI(p + i, ba + j) = -0.5 * C[k] * T;
+            if (scale_g) {
+                PHI(a + i, sg + j) = -Cw[k];
+                PHI(v + i, sg + j) = prm[25 + k];
+            }
+            if (scale_a)
+                PHI(v + i, sa + j) = -Cf[k];
+        }
+    for (int i = 0; i < 3; i++) {
+        PHI(bg + i, bg + i) = prm[6];
+        PHI(ba + i, ba + i) = prm[7];
+        PHI(sg + i, sg + i) = prm[8];
+        PHI(sa + i, sa + i) = prm[8];
+    }
+    {
+        double c = prm[9], s = prm[10];
+        PHI(vw, vw) = c; PHI(vw, vw + 1) = -s; PHI(vw, vw + 2) = 0.0;
+        PHI(vw + 1, vw) = s; PHI(vw + 1, vw + 1) = c; PHI(vw + 1, vw + 2) = 0.0;
+        PHI(vw + 2, vw) = 0.0; PHI(vw + 2, vw + 1) = 0.0; PHI(vw + 2, vw + 2) = 1.0;
+    }
+#undef PHI
+    for (int k = 0; k < n; k++)
+        Q[k] = Qrate[k] * T;
+    Q[vw] = prm[11]; Q[vw + 1] = prm[11]; Q[vw + 2] = 0.0;
+    if (prm[12] == 0.0) {
+        for (int k = 0; k < 3; k++)
+            Q[hi + k] = 0.0;
+        Q[fd] = Q[fd + 1] = 0.0;
+    }
+    if (decouple) {  /* q_h > 0 only when the Python adds it */
+        Q[v] += prm[13];
+        Q[v + 1] += prm[13];
+    }
+    gc_propagate(P, Phi, Q, n, Pout, work, idx, cnt);
+}
