@@ -269,3 +269,75 @@ class Workspace:
         self._lib.gc_propagate_epoch(fb("double[]", P), n, p["acc"], p["lay"], p["prm"], p["Qrate"], p["Phi"],
                                      p["Q"], fb("double[]", out), p["work"], p["idx"], p["cnt"])
         return out
+
+
+class UpdateWorkspace:
+    """``update`` with the work buffers and their cffi pointers allocated once (for one filter)."""
+
+    def __init__(self, n_states: int) -> None:
+        n = self.n = n_states
+        self.work = np.empty(2 * n * n + 2 * n * n + n)  # room for any m <= n
+        self.s_diag = np.empty(n)
+        self.hidx = np.empty(n * n, dtype=np.intc)
+        self.hcnt = np.empty(n, dtype=np.intc)
+        self._pointers()
+
+    def _pointers(self) -> None:
+        self._ffi, self._lib = ffi, _ = load()
+        fb = ffi.from_buffer
+        self._p = (fb("double[]", self.work), fb("double[]", self.s_diag), fb("int[]", self.hidx),
+                   fb("int[]", self.hcnt), ffi.new("double *"))
+        self._cons = (None, None)  # the consider flags and their pointer (the same array, edited in place)
+
+    def __getstate__(self):
+        return {k: v for k, v in self.__dict__.items() if k not in ("_ffi", "_lib", "_p", "_cons")}
+
+    def __setstate__(self, state) -> None:
+        self.__dict__.update(state)
+        self._pointers()
+
+    def update(self, P: np.ndarray, H: np.ndarray, R, z, consider: np.ndarray, gate: bool, limit: float):
+        """``update`` (the same arguments and results)."""
+        n = self.n
+        z = np.ascontiguousarray(z, dtype=float).reshape(-1)
+        m = z.shape[0]
+        H = np.ascontiguousarray(H, dtype=float)
+        R = np.ascontiguousarray(R, dtype=float)
+        P = np.ascontiguousarray(P, dtype=float)
+        if P.shape != (n, n):
+            raise ValueError(f"update: P must be ({n}, {n})")
+        if H.shape != (m, n) or m > n:
+            raise ValueError(f"update: H must be ({m}, {n})")
+        r_full = R.ndim == 2
+        if R.shape != ((m, m) if r_full else (m,)):
+            raise ValueError(f"update: R must be ({m},) or ({m}, {m})")
+        ffi = self._ffi
+        cons = self._cons
+        if consider is not cons[0]:
+            if consider.dtype != np.bool_ or consider.shape != (n,) or not consider.flags.c_contiguous:
+                raise ValueError(f"update: consider must be a contiguous bool ({n},) array")
+            self._cons = cons = (consider, ffi.from_buffer("unsigned char[]", consider.view(np.uint8)))
+        P_new = np.empty((n, n))
+        dx = np.empty(n)
+        work, s_diag, hidx, hcnt, nis = self._p
+        fb = ffi.from_buffer
+        status = self._lib.gc_update(fb("double[]", P), n, fb("double[]", H), m, fb("double[]", R),
+                                     1 if r_full else 0, fb("double[]", z), cons[1], 1 if gate else 0,
+                                     float(limit), fb("double[]", P_new), fb("double[]", dx), s_diag, nis, work,
+                                     hidx, hcnt)
+        sd = tuple(self.s_diag[:m].tolist())
+        if status != 0:
+            return status, float(nis[0]), sd, None, None
+        return 0, float(nis[0]), sd, dx, P_new
+
+
+def short_stats(window: np.ndarray) -> list:
+    """[mean (ch), max(mean of squares - mean^2, 0) (ch)] down the (ns, ch) window, as
+    MotionDetector.evaluate computes them with numpy (the same bits)."""
+    if _lib is None:
+        load()
+    b = np.ascontiguousarray(window, dtype=float)
+    ns, ch = b.shape
+    out = np.empty(2 * ch)
+    _lib.gc_short_stats(_dptr(b), ns, ch, _dptr(out))
+    return out.tolist()

@@ -35,6 +35,7 @@ class ErrorStateFilter:
         if core not in _core.CORES:
             raise ValueError(f"core must be one of {', '.join(_core.CORES)}")
         self._compiled = core == "compiled"
+        self._uws = _core.UpdateWorkspace(N_STATES) if self._compiled else None
         self.P = np.array(P0, dtype=float)
         self.consider = np.zeros(N_STATES, dtype=bool)
         self._consider_key = b""
@@ -115,7 +116,7 @@ class ErrorStateFilter:
         m = z.shape[0]
         R_diag = tuple((R if R.ndim == 1 else np.diag(R)).tolist())
         limit = CHI2_999.get(m, 3.0 * m + 10.0)
-        status, nis, S_diag, dx, P = _core.update(self.P, H, R, z, self.consider, gate, limit)
+        status, nis, S_diag, dx, P = self._uws.update(self.P, H, R, z, self.consider, gate, limit)
         zt = tuple(z.tolist())
         if status == 1:
             return None, UpdateRecord(t_s, name, zt, S_diag, math.inf, m, R_diag, False,
@@ -146,4 +147,4 @@ class ErrorStateFilter:
         self.P = 0.5 * (P + P.T)
 
     def sigma(self, sl: slice) -> np.ndarray:
-        return np.sqrt(np.maximum(np.diag(self.P)[sl], 0.0))
+        return np.sqrt(np.maximum(self.P.diagonal()[sl], 0.0))  # diagonal(): np.diag's values, no copy

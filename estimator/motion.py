@@ -148,13 +148,18 @@ class MotionDetector:
 
     def evaluate(self) -> MotionStats:
         ns = min(self.n_short, max(2, self.count))
-        short = self.buf[-ns:]
-        mean = short.sum(axis=0) / ns
-        var = np.einsum("ij,ij->j", short, short) / ns - mean * mean
-        var = np.maximum(var, 0.0).tolist()
+        short = self._store[self._end - ns:self._end]
+        if self._compiled:  # the same sums in C, in numpy's order
+            s = _core.short_stats(short)
+            mean0, var = s[0], s[4:]
+        else:
+            mean = short.sum(axis=0) / ns
+            var = np.einsum("ij,ij->j", short, short) / ns - mean * mean
+            var = np.maximum(var, 0.0).tolist()
+            mean0 = float(mean[0])
         gyro_std = math.sqrt(var[1] + var[2] + var[3])
         acc_std = math.sqrt(var[0])
-        acc_dev = abs(float(mean[0]) - self.g)
+        acc_dev = abs(mean0 - self.g)
         if self.count >= self.n and self._period_age >= self.rate_hz * 0.55:
             self._stride, self._period_q = self._periodicity()
             self._period_age = 0

@@ -494,3 +494,25 @@ void gc_propagate_epoch(const double *P, int n, const double *acc, const int *la
     }
     gc_propagate(P, Phi, Q, n, Pout, work, idx, cnt);
 }
+
+/* ------------------------------------------------------------------ motion detector short window
+ * MotionDetector.evaluate's statistics of the last ns rows b (ns x ch, row-major), numpy's order:
+ * out[0:ch] = mean = (column sum from 0.0, down the rows) / ns; out[ch:2ch] = max(sum(x^2) / ns -
+ * mean^2, 0) (einsum "ij,ij->j": the products summed down the rows from 0.0; np.maximum keeps -0.0). */
+void gc_short_stats(const double *b, int ns, int ch, double *out)
+{
+    double *m = out, *v = out + ch;
+    for (int j = 0; j < ch; j++)
+        m[j] = v[j] = 0.0;
+    for (int i = 0; i < ns; i++)
+        for (int j = 0; j < ch; j++) {
+            double x = b[(long)i * ch + j];
+            m[j] += x;
+            v[j] += x * x;
+        }
+    for (int j = 0; j < ch; j++) {
+        m[j] = m[j] / (double)ns;
+        double q = v[j] / (double)ns - m[j] * m[j];
+        v[j] = (q >= 0.0 || q != q) ? q : 0.0;
+    }
+}

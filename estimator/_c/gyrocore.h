@@ -12,3 +12,4 @@ int gc_epoch(const double *blk, int n, const double *par, double *st, double *ou
 void gc_propagate_epoch(const double *P, int n, const double *acc, const int *lay, const double *prm,
                         const double *Qrate, double *Phi, double *Q, double *Pout, double *work,
                         int *idx, int *cnt);
+void gc_short_stats(const double *b, int ns, int ch, double *out);
