@@ -208,3 +208,34 @@ def test_bad_shapes_are_refused_with_a_message():
     with pytest.raises(ValueError, match="blk must be"):
         _core.mechanize(np.zeros((3, 7)), *([np.zeros(3)] * 5), 9.8, 0.01, True, False,
                         (1.0, 0, 0, 0), [0, 0, 0], [0, 0, 0], 0.0)
+
+
+@pytest.mark.parametrize("rate_hz", [100.0, 101.26, 199.3])
+def test_motion_detector_compiled_statistics_are_bit_for_bit_numpys(rate_hz):
+    """MotionDetector(compiled=True) (window standardisation and short-window statistics in C, numpy's
+    FFT kernels called directly) gives numpy's bits, at window lengths whose FFT size is a power of
+    two and ones that are not (2 * 259 = 518 points at 101.26 Hz); pushes of uneven sizes, one longer
+    than the window, exercise the append buffer's wrap."""
+    from estimator.motion import MotionDetector
+
+    rng = np.random.default_rng(5)
+    n = int(200 * rate_hz)
+    t = np.arange(n) / rate_hz
+    ph = 2 * np.pi * 0.9 * t
+    accel = np.column_stack([2.0 * np.sin(ph), np.cos(2 * ph), -9.8 + 3.0 * np.sin(2 * ph)]) + rng.normal(0, 0.3, (n, 3))
+    gyro = np.column_stack([np.sin(ph), 0.5 * np.cos(ph), 0.2 * np.sin(0.5 * ph)]) + rng.normal(0, 0.05, (n, 3))
+    accel[: int(5 * rate_hz)] = rng.normal([0.0, 0.0, -9.8], 0.01, (int(5 * rate_hz), 3))  # lying still first
+    gyro[: int(5 * rate_hz)] = rng.normal(0.0, 0.002, (int(5 * rate_hz), 3))
+    det = {c: MotionDetector(rate_hz, 9.8, compiled=c) for c in (False, True)}
+    i, k, periodic = 0, 0, 0
+    while i < n:
+        step = 3000 if k == 40 else int(rng.integers(5, 25))
+        for d in det.values():
+            d.push(accel[i:i + step], gyro[i:i + step])
+        i += step
+        k += 1
+        a, b = det[False].evaluate(), det[True].evaluate()
+        assert repr(a) == repr(b), (i, a, b)  # repr: every float exactly
+        assert np.array_equal(det[False].buf, det[True].buf)
+        periodic += a.periodicity > 0.0
+    assert periodic > 100  # the periodicity was evaluated (and compared) many times
