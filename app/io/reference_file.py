@@ -33,6 +33,8 @@ import numpy as np
 
 from drivers.errors import InputFormatError
 
+from .tyrex import tyrex_folder
+
 __all__ = ["BiasReference", "ReferenceSource", "open_reference_file", "read_reference_file", "is_bias_reference_file", "tyrex_walk_name",
            "BIAS_MAX_RAD_S"]
 
@@ -89,10 +91,7 @@ def tyrex_walk_name(input_path) -> str | None:
     """The walk name of a Tyrex recording path (the folder, or a file inside it), or None."""
     if input_path is None:
         return None
-    p = Path(input_path)
-    if p.is_file():
-        p = p.parent
-    return p.name or None
+    return tyrex_folder(input_path).name or None
 
 
 def is_bias_reference_file(path) -> bool:
@@ -213,10 +212,7 @@ def _tyrex_gyro_t0(input_path) -> float | None:
     """First timestamp of a Tyrex folder's gyroscope.txt (the mocap windows' time origin), or None."""
     if input_path is None:
         return None
-    folder = Path(input_path)
-    if folder.is_file():
-        folder = folder.parent
-    g = folder / "gyroscope.txt"
+    g = tyrex_folder(input_path) / "gyroscope.txt"
     try:
         with open(g, encoding="utf-8") as f:
             return float(f.readline().split()[0])

@@ -30,7 +30,7 @@ from ._checks import build, check_finite, check_rows, check_time
 from ._merge import clip_to_span, events_onto, interp_onto
 from .recording import Recording
 
-__all__ = ["read_tyrex_android", "is_tyrex_android", "CONTEXT_BY_MOTION"]
+__all__ = ["read_tyrex_android", "is_tyrex_android", "tyrex_folder", "CONTEXT_BY_MOTION"]
 
 CONTEXT_BY_MOTION = {
     "texting": "hold",
@@ -124,11 +124,15 @@ def context_from_name(name: str) -> str | None:
     return CONTEXT_BY_MOTION.get(last)
 
 
+def tyrex_folder(path: str | Path) -> Path:
+    """The recording folder of a Tyrex path: the folder itself, or the one holding the file."""
+    folder = Path(path)
+    return folder.parent if folder.is_file() else folder
+
+
 def read_tyrex_android(path: str | Path) -> Recording:
     """Read one Tyrex Android recording folder (the folder, or any file inside it)."""
-    folder = Path(path)
-    if folder.is_file():
-        folder = folder.parent
+    folder = tyrex_folder(path)
     for name in _FILES[:2]:
         if not (folder / name).is_file():
             raise InputFormatError(folder, f"not a Tyrex Android recording folder: {name} missing")
