@@ -6,7 +6,6 @@ import math
 import os
 import threading
 import time
-import tty
 
 import numpy as np
 import pytest
@@ -18,6 +17,8 @@ from drivers.registry import open_source
 from drivers.serial.bridge import BridgeSource
 from firmware_bridge.codec import axis_code
 from drivers.emul.serial_virtual_board import VirtualBoard, open_virtual_board_source
+
+from .ptys import raw_pty
 
 GYRO_LSB = math.radians(1 / 16.4)  # rad/s per count at +-2000 dps (firmware default)
 ACCEL_LSB = 9.80665 / 4096  # m/s^2 per count at +-8 g
@@ -176,16 +177,11 @@ def test_registry_uri_opens_the_virtual_board():
 
 
 def test_silent_port_gives_one_line_error_naming_it():
-    master, slave = os.openpty()
-    tty.setraw(slave)
-    try:
-        src = BridgeSource(os.ttyname(slave))
+    with raw_pty() as (_, port):
+        src = BridgeSource(port)
         src.HELLO_TIMEOUT_S = 0.3
-        with pytest.raises(DeviceError, match=f"serial:{os.ttyname(slave)}: no HELLO"):
+        with pytest.raises(DeviceError, match=f"serial:{port}: no HELLO"):
             src.open()
-    finally:
-        os.close(master)
-        os.close(slave)
 
 
 def _board_answering_late(master: int, hello_flags_clear: int = 0, hello_flags_set: int = 0) -> threading.Thread:
@@ -214,19 +210,14 @@ def _board_answering_late(master: int, hello_flags_clear: int = 0, hello_flags_s
 def test_batches_before_the_first_hello_are_scaled_when_it_comes(reboot):
     from firmware_bridge.codec import HelloFlags
 
-    master, slave = os.openpty()
-    tty.setraw(slave)
-    try:
+    with raw_pty() as (master, port):
         th = _board_answering_late(master, hello_flags_clear=0 if reboot else HelloFlags.BOOT,
                                    hello_flags_set=HelloFlags.BOOT if reboot else 0)
-        src = BridgeSource(os.ttyname(slave))
+        src = BridgeSource(port)
         src.open()
         th.join(2.0)
         got = read_n(src, 16 if not reboot else 8, limit=40)
         src.close()
-    finally:
-        os.close(master)
-        os.close(slave)
     if reboot:  # the first batch came from before the board's reset: lost, and counted
         assert len(got) == 8 and src.stats.dropped_samples == 8
     else:  # nothing lost: the early batch is scaled with the HELLO that followed it, in order

@@ -2,8 +2,6 @@
 source against the pty emulator (emu:witmotion)."""
 
 import math
-import os
-import tty
 
 import numpy as np
 import pytest
@@ -16,6 +14,8 @@ from drivers.registry import open_source
 from drivers.serial import witmotion as wm
 from drivers.serial.source import WitMotionSource, open_serial_source
 from drivers.source import LinkStats
+
+from .ptys import raw_pty
 
 G0 = 9.80665
 A_LSB = 16 * G0 / 32768
@@ -194,17 +194,11 @@ def test_baud_rate_mismatch_is_a_one_line_device_error():
 
 
 def test_silent_port_is_a_device_error_naming_the_port():
-    master, slave = os.openpty()
-    tty.setraw(slave)
-    port = os.ttyname(slave)
-    try:
+    with raw_pty() as (_, port):
         src = open_serial_source(f"serial:{port}?protocol=witmotion&baud=115200")  # real time: nothing moves a virtual clock here
         src.first_packet_timeout_s = 0.3
         with pytest.raises(DeviceError, match=f"serial:{port}.*no WitMotion packet"):
             src.open()
-    finally:
-        os.close(master)
-        os.close(slave)
 
 
 def test_unplug_raises_device_error_naming_the_port():
@@ -303,17 +297,11 @@ def test_probe_finds_the_module_rate_and_commands_at_a_wrong_rate_do_not_reach_i
 
 
 def test_probe_failure_lists_the_rates_tried():
-    master, slave = os.openpty()
-    tty.setraw(slave)
-    port = os.ttyname(slave)
-    try:
+    with raw_pty() as (_, port):
         src = WitMotionSource(f"serial:{port}", port)  # real time, silent port
         src.PROBE_WINDOW_S = 0.03
         with pytest.raises(DeviceError, match=r"no WitMotion packet on .* at any of 9600, 115200, 230400"):
             src.open()
-    finally:
-        os.close(master)
-        os.close(slave)
 
 
 @pytest.mark.parametrize("save", [True, False])
