@@ -20,6 +20,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from contextlib import contextmanager
 from pathlib import Path
 
 import pytest
@@ -65,6 +66,27 @@ def open_page(p, width=1280, height=800):
                                                executable_path=CHROMIUM, headless=True, args=FLAGS,
                                                viewport={"width": width, "height": height})
     return ctx, ctx.pages[0] if ctx.pages else ctx.new_page()
+
+
+@contextmanager
+def demo_page(tmp_path, *demo_args: str, width=1280, height=800):
+    """A fresh ``gyrocal demo`` in ``tmp_path`` and one page on it: yields (page, url); afterwards the
+    page is closed, the demo stopped, and it must have exited with status 0."""
+    from playwright.sync_api import sync_playwright
+
+    tmp_path.mkdir(parents=True, exist_ok=True)
+    ARTIFACTS.mkdir(parents=True, exist_ok=True)
+    proc, url = start_demo(tmp_path, *demo_args)
+    try:
+        with sync_playwright() as p:
+            ctx, page = open_page(p, width, height)
+            try:
+                yield page, url
+            finally:
+                ctx.close()
+    finally:
+        stop_demo(proc)
+    assert proc.returncode == 0, proc.stderr.read()[-2000:]
 
 
 def wait_live(page, url: str) -> None:
@@ -134,55 +156,42 @@ def test_demo_in_browser(tmp_path):
 
 
 def _demo_scenario(tmp_path):
-    from playwright.sync_api import sync_playwright
-
-    tmp_path.mkdir(parents=True, exist_ok=True)
-    ARTIFACTS.mkdir(parents=True, exist_ok=True)
     # a long standing start: a slow CI page may connect several seconds late
-    proc, url = start_demo(tmp_path, "--duration", "90", "--still", "25")
-    try:
-        with sync_playwright() as p:
-            ctx, page = open_page(p)
-            try:
-                wait_live(page, url)
-                box = page.get_by_label("Zero rate (static)")
-                assert box.is_disabled()  # an indicator, not a control
-                # standing start: the zero-rate constraint is applied while still ...
-                assert zero_rate_consistent(page, True, ("static", "quasi_static"), 15.0), marker(page)
-                b0 = None
-                t_end = time.monotonic() + 10
-                while b0 is None and time.monotonic() < t_end:
-                    b0 = shown_bias(page)
-                    time.sleep(0.1)
-                assert b0 is not None
-                # ... and released once the walker sets off (standing start 10 s + 2-3 s)
-                assert zero_rate_consistent(page, False, ("walking", "high_dynamics"), 40.0), marker(page)
-                b1 = shown_bias(page)
-                assert b1 is not None and b1 != b0, (b0, b1)  # the estimate moves with the data
-                # record: the button starts a recording whose file grows
-                page.get_by_role("button", name="Start recording").click()
-                page.wait_for_function("() => document.querySelector('#bench-state')?.dataset.recording",
-                                       timeout=10000)
-                rec = Path(marker(page)["recording"])
-                rec = rec if rec.is_absolute() else tmp_path / rec
-                t_end = time.monotonic() + 10
-                while not rec.exists() and time.monotonic() < t_end:
-                    time.sleep(0.1)
-                size0 = rec.stat().st_size
-                t_end = time.monotonic() + 10
-                while rec.stat().st_size <= size0 and time.monotonic() < t_end:
-                    time.sleep(0.2)
-                assert rec.stat().st_size > size0
-                assert rec.name.endswith("_emu-bridge_mixed.mcap")
-                page.get_by_role("button", name="Stop recording").click()
-                page.wait_for_function("() => !document.querySelector('#bench-state')?.dataset.recording",
-                                       timeout=10000)
-                page.screenshot(path=str(ARTIFACTS / "demo_view.png"))
-            finally:
-                ctx.close()
-    finally:
-        stop_demo(proc)
-    assert proc.returncode == 0, proc.stderr.read()[-2000:]
+    with demo_page(tmp_path, "--duration", "90", "--still", "25") as (page, url):
+        wait_live(page, url)
+        box = page.get_by_label("Zero rate (static)")
+        assert box.is_disabled()  # an indicator, not a control
+        # standing start: the zero-rate constraint is applied while still ...
+        assert zero_rate_consistent(page, True, ("static", "quasi_static"), 15.0), marker(page)
+        b0 = None
+        t_end = time.monotonic() + 10
+        while b0 is None and time.monotonic() < t_end:
+            b0 = shown_bias(page)
+            time.sleep(0.1)
+        assert b0 is not None
+        # ... and released once the walker sets off (standing start 10 s + 2-3 s)
+        assert zero_rate_consistent(page, False, ("walking", "high_dynamics"), 40.0), marker(page)
+        b1 = shown_bias(page)
+        assert b1 is not None and b1 != b0, (b0, b1)  # the estimate moves with the data
+        # record: the button starts a recording whose file grows
+        page.get_by_role("button", name="Start recording").click()
+        page.wait_for_function("() => document.querySelector('#bench-state')?.dataset.recording",
+                               timeout=10000)
+        rec = Path(marker(page)["recording"])
+        rec = rec if rec.is_absolute() else tmp_path / rec
+        t_end = time.monotonic() + 10
+        while not rec.exists() and time.monotonic() < t_end:
+            time.sleep(0.1)
+        size0 = rec.stat().st_size
+        t_end = time.monotonic() + 10
+        while rec.stat().st_size <= size0 and time.monotonic() < t_end:
+            time.sleep(0.2)
+        assert rec.stat().st_size > size0
+        assert rec.name.endswith("_emu-bridge_mixed.mcap")
+        page.get_by_role("button", name="Stop recording").click()
+        page.wait_for_function("() => !document.querySelector('#bench-state')?.dataset.recording",
+                               timeout=10000)
+        page.screenshot(path=str(ARTIFACTS / "demo_view.png"))
 
 
 # page side: where each part of the first screen is, and whether it is really visible there (the
@@ -258,55 +267,42 @@ def test_first_screen_at_two_sizes(tmp_path):
 
 
 def _first_screen_scenario(tmp_path):
-    from playwright.sync_api import sync_playwright
-
-    tmp_path.mkdir(parents=True, exist_ok=True)
-    ARTIFACTS.mkdir(parents=True, exist_ok=True)
-    proc, url = start_demo(tmp_path, "--duration", "150", "--still", "30")
-    try:
-        with sync_playwright() as p:
-            ctx, page = open_page(p, 1280, 800)
-            try:
-                wait_live(page, url)
-                # mark a reference while the walker stands still (the click scrolls the panel)
-                page.get_by_role("button", name="Start reference period").click()
-                t0 = float(marker(page)["t"] or 0.0)
-                page.wait_for_function(f"() => Number(document.querySelector('#bench-state')?.dataset.t) > {t0 + 3.0}",
-                                       timeout=20000)
-                page.get_by_role("button", name="End reference period").click()
-                page.wait_for_function("() => document.querySelector('#bench-state')?.dataset.reference",
-                                       timeout=10000)
-                assert float(marker(page)["t"]) < 28.0, "the reference period ran into the walk"
-                _scroll_panel_top(page)
-                dismiss_toasts(page)
-                # the reference switches the plot to the error against it
-                page.wait_for_function("() => [...document.querySelectorAll('.uplot .u-title')]"
-                                       ".some((e) => /^Error vs reference/.test(e.textContent))", timeout=10000)
-                for w, h in ((1280, 800), (1920, 1080)):
-                    page.set_viewport_size({"width": w, "height": h})
-                    time.sleep(1.0)
-                    _scroll_panel_top(page)
-                    lay = _first_screen(page)
-                    assert lay["biasTitle"].startswith("Error vs reference"), lay["biasTitle"]
-                    lay = _updates(page, lay)
-                    _first_screen(page)
-                    page.screenshot(path=str(ARTIFACTS / f"view_{w}x{h}.png"))
-                # the README's screenshot: walking, calibrated, zoomed on the error
-                page.set_viewport_size({"width": 1400, "height": 900})
-                page.wait_for_function("() => Number(document.querySelector('#bench-state')?.dataset.t) > 50",
-                                       timeout=90000)
-                _scroll_panel_top(page)
-                dismiss_toasts(page)
-                time.sleep(1.0)
-                _first_screen(page)
-                page.screenshot(path=str(ARTIFACTS / "view_1400x900.png"))
-                if os.environ.get("GYROCAL_README_SCREENSHOT") == "1":
-                    page.screenshot(path=str(ROOT / "docs" / "screenshot.png"))
-            finally:
-                ctx.close()
-    finally:
-        stop_demo(proc)
-    assert proc.returncode == 0, proc.stderr.read()[-2000:]
+    with demo_page(tmp_path, "--duration", "150", "--still", "30", width=1280, height=800) as (page, url):
+        wait_live(page, url)
+        # mark a reference while the walker stands still (the click scrolls the panel)
+        page.get_by_role("button", name="Start reference period").click()
+        t0 = float(marker(page)["t"] or 0.0)
+        page.wait_for_function(f"() => Number(document.querySelector('#bench-state')?.dataset.t) > {t0 + 3.0}",
+                               timeout=20000)
+        page.get_by_role("button", name="End reference period").click()
+        page.wait_for_function("() => document.querySelector('#bench-state')?.dataset.reference",
+                               timeout=10000)
+        assert float(marker(page)["t"]) < 28.0, "the reference period ran into the walk"
+        _scroll_panel_top(page)
+        dismiss_toasts(page)
+        # the reference switches the plot to the error against it
+        page.wait_for_function("() => [...document.querySelectorAll('.uplot .u-title')]"
+                               ".some((e) => /^Error vs reference/.test(e.textContent))", timeout=10000)
+        for w, h in ((1280, 800), (1920, 1080)):
+            page.set_viewport_size({"width": w, "height": h})
+            time.sleep(1.0)
+            _scroll_panel_top(page)
+            lay = _first_screen(page)
+            assert lay["biasTitle"].startswith("Error vs reference"), lay["biasTitle"]
+            lay = _updates(page, lay)
+            _first_screen(page)
+            page.screenshot(path=str(ARTIFACTS / f"view_{w}x{h}.png"))
+        # the README's screenshot: walking, calibrated, zoomed on the error
+        page.set_viewport_size({"width": 1400, "height": 900})
+        page.wait_for_function("() => Number(document.querySelector('#bench-state')?.dataset.t) > 50",
+                               timeout=90000)
+        _scroll_panel_top(page)
+        dismiss_toasts(page)
+        time.sleep(1.0)
+        _first_screen(page)
+        page.screenshot(path=str(ARTIFACTS / "view_1400x900.png"))
+        if os.environ.get("GYROCAL_README_SCREENSHOT") == "1":
+            page.screenshot(path=str(ROOT / "docs" / "screenshot.png"))
 
 
 def test_first_screen_fits_with_every_reason_shown():
