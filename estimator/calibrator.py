@@ -662,32 +662,37 @@ class Calibrator:
         d = self._gm_idx
         Phi[d, d] = np.repeat([math.exp(-T / cfg.gyro_bias_tau_s), math.exp(-T / cfg.accel_bias_tau_s),
                                math.exp(-T / cfg.scale_tau_s), math.exp(-T / cfg.scale_tau_s)], 3)
-        # v_walk turns with the walker: v <- Rz(yaw_rate T) v; the turn-rate error feeds the noise
-        ang = self._yaw_rate_ema * T
-        c, s_ = math.cos(ang), math.sin(ang)
-        Rz = np.array([[c, -s_, 0.0], [s_, c, 0.0], [0.0, 0.0, 1.0]])
-        self.v_walk = Rz @ self.v_walk
+        _, _, Rz, qvw = self._turn_walk(T)
         Phi[SL.v_walk, SL.v_walk] = Rz
-        speed = math.hypot(float(self.v_walk[0]), float(self.v_walk[1]))
-        turn = cfg.v_walk_turn_gain * speed * (0.05 + 0.3 * abs(self._yaw_rate_ema))
-        qvw = (cfg.v_walk_rw_m_s_sqrt_s**2 + turn**2) * T
         Q = self._Qrate * T
         Q[SL.v_walk] = (qvw, qvw, 0.0)
         if not self.mag_ready:
             Q[SL.mag_hard_iron] = 0.0
             Q[SL.mag_field] = 0.0
         if decouple and cfg.heading_coupling_noise > 0.0:
-            # the heading error still turns the integrated specific force: not a source of
-            # information here, but velocity noise of that size (heading sigma capped at 1 rad)
-            f_h = math.hypot(float(ep.fn[0]), float(ep.fn[1]))
-            q_h = (cfg.heading_coupling_noise * min(1.0, s_head) * f_h) ** 2
-            Q[SL.vel.start:SL.vel.start + 2] += q_h
-        if self._compiled:  # sym(Phi P Phi^T + diag Q) in C, over Phi's non-zeros
-            self.kf.P = _core.propagate(self.kf.P, Phi, Q)
-        else:
-            P = Phi @ self.kf.P @ Phi.T
-            P[self._diag] += Q
-            self.kf.P = 0.5 * (P + P.T)
+            Q[SL.vel.start:SL.vel.start + 2] += self._heading_coupling_q(ep, s_head)
+        P = Phi @ self.kf.P @ Phi.T
+        P[self._diag] += Q
+        self.kf.P = 0.5 * (P + P.T)
+
+    def _turn_walk(self, T: float):
+        """v_walk turns with the walker: v <- Rz(yaw_rate T) v (applied here); the turn-rate error
+        feeds its noise. Returns (cos, sin, Rz, the v_walk noise variance over T)."""
+        cfg = self.cfg
+        ang = self._yaw_rate_ema * T
+        c, s_ = math.cos(ang), math.sin(ang)
+        Rz = np.array([[c, -s_, 0.0], [s_, c, 0.0], [0.0, 0.0, 1.0]])
+        self.v_walk = Rz @ self.v_walk
+        speed = math.hypot(float(self.v_walk[0]), float(self.v_walk[1]))
+        turn = cfg.v_walk_turn_gain * speed * (0.05 + 0.3 * abs(self._yaw_rate_ema))
+        return c, s_, Rz, (cfg.v_walk_rw_m_s_sqrt_s**2 + turn**2) * T
+
+    def _heading_coupling_q(self, ep: _Epoch, s_head: float) -> float:
+        """With the heading decoupled, the heading error still turns the integrated specific force:
+        not a source of information, but horizontal velocity noise of that size (heading sigma
+        capped at 1 rad)."""
+        f_h = math.hypot(float(ep.fn[0]), float(ep.fn[1]))
+        return (self.cfg.heading_coupling_noise * min(1.0, s_head) * f_h) ** 2
 
     def _propagate_compiled(self, ep: _Epoch, T: float, Fn: np.ndarray, s_head: float, decouple: bool) -> None:
         """``_propagate`` with Phi and Q built in C (``_core.Workspace.propagate_epoch``) element by
@@ -696,17 +701,10 @@ class Calibrator:
         ws = self._ws
         if ep.C is not ws.acc_views[0]:  # an epoch from elsewhere (_mechanize): its integrals into acc
             ws.acc[:] = (*ep.C.ravel(), *ep.Cw.ravel(), *ep.Cf.ravel(), *ep.fn, T, ep.yaw_rad)
-        ang = self._yaw_rate_ema * T
-        c, s_ = math.cos(ang), math.sin(ang)
-        Rz = np.array([[c, -s_, 0.0], [s_, c, 0.0], [0.0, 0.0, 1.0]])
-        self.v_walk = Rz @ self.v_walk
-        speed = math.hypot(float(self.v_walk[0]), float(self.v_walk[1]))
-        turn = cfg.v_walk_turn_gain * speed * (0.05 + 0.3 * abs(self._yaw_rate_ema))
-        qvw = (cfg.v_walk_rw_m_s_sqrt_s**2 + turn**2) * T
+        c, s_, _, qvw = self._turn_walk(T)
         q_h = 0.0  # added to Q's horizontal velocity when decoupled (+ 0.0: no change)
         if decouple and cfg.heading_coupling_noise > 0.0:
-            f_h = math.hypot(float(ep.fn[0]), float(ep.fn[1]))
-            q_h = (cfg.heading_coupling_noise * min(1.0, s_head) * f_h) ** 2
+            q_h = self._heading_coupling_q(ep, s_head)
         FnC = 0.5 * Fn @ ep.C
         FnCw = 0.5 * Fn @ ep.Cw if self._gyro_scale_on else None
         self.kf.P = ws.propagate_epoch(
