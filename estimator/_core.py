@@ -114,38 +114,13 @@ def propagate(P: np.ndarray, Phi: np.ndarray, Q: np.ndarray) -> np.ndarray:
 
 
 def update(P: np.ndarray, H: np.ndarray, R, z, consider: np.ndarray, gate: bool, limit: float):
-    """The Kalman update of ``ErrorStateFilter.update``.
+    """The Kalman update of ``ErrorStateFilter.update``, with buffers of its own for this call (a
+    filter keeps an ``UpdateWorkspace``).
 
     Returns (status, nis, S_diag, dx, P_new): status 0 accepted (dx, P_new arrays), 1 singular
     innovation covariance (nis = inf), 2 refused by the gate (dx, P_new None); S_diag a tuple."""
-    if _lib is None:
-        load()
-    n = P.shape[0]
-    z = np.ascontiguousarray(z, dtype=float).reshape(-1)
-    m = z.shape[0]
-    H = np.ascontiguousarray(H, dtype=float)
-    R = np.ascontiguousarray(R, dtype=float)
-    P = np.ascontiguousarray(P, dtype=float)
-    if H.shape != (m, n) or m > n:
-        raise ValueError(f"update: H must be ({m}, {n})")
-    r_full = R.ndim == 2
-    if R.shape != ((m, m) if r_full else (m,)):
-        raise ValueError(f"update: R must be ({m},) or ({m}, {m})")
-    cons = np.ascontiguousarray(consider, dtype=np.bool_).view(np.uint8)
-    P_new = np.empty((n, n))
-    dx = np.empty(n)
-    s_diag = np.empty(m)
-    nis = _ffi.new("double *")
-    work = np.empty(2 * n * m + 2 * m * m + m)
-    hidx = np.empty(m * n, dtype=np.intc)
-    hcnt = np.empty(m, dtype=np.intc)
-    status = _lib.gc_update(_dptr(P), n, _dptr(H), m, _dptr(R), 1 if r_full else 0, _dptr(z),
-                            _ffi.from_buffer("unsigned char[]", cons), 1 if gate else 0, float(limit),
-                            _dptr(P_new), _dptr(dx), _dptr(s_diag), nis, _dptr(work),
-                            _ffi.from_buffer("int[]", hidx), _ffi.from_buffer("int[]", hcnt))
-    if status != 0:
-        return status, float(nis[0]), tuple(s_diag.tolist()), None, None
-    return 0, float(nis[0]), tuple(s_diag.tolist()), dx, P_new
+    return UpdateWorkspace(P.shape[0]).update(P, H, R, z, np.ascontiguousarray(consider, dtype=np.bool_), gate,
+                                               limit)
 
 
 def standardize(window: np.ndarray) -> np.ndarray:
