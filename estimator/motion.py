@@ -83,23 +83,18 @@ class MotionDetector:
         k = accel_m_s2.shape[0]
         if k == 0:
             return
-        st, n, end = self._store, self.n, self._end
-        if k >= n:
-            rows = np.empty((k, 4))
-            rows[:, 0] = np.sqrt(np.einsum("ij,ij->i", accel_m_s2, accel_m_s2))
-            rows[:, 1:] = gyro_rad_s
-            st[:n] = rows[-n:]
-            self._end = n
-        else:
-            if end + k > st.shape[0]:
-                st[:n] = st[end - n:end]
-                end = n
-            np.sqrt(np.einsum("ij,ij->i", accel_m_s2, accel_m_s2), out=st[end:end + k, 0])
-            st[end:end + k, 1:] = gyro_rad_s
-            self._end = end + k
         self.count += k
         self._period_age += k
         self._new += k
+        st, n, end = self._store, self.n, self._end
+        if k >= n:  # only the newest n rows stay: they are the whole window
+            accel_m_s2, gyro_rad_s, k, end = accel_m_s2[-n:], gyro_rad_s[-n:], n, 0
+        elif end + k > st.shape[0]:
+            st[:n] = st[end - n:end]
+            end = n
+        np.sqrt(np.einsum("ij,ij->i", accel_m_s2, accel_m_s2), out=st[end:end + k, 0])
+        st[end:end + k, 1:] = gyro_rad_s
+        self._end = end + k
 
     @property
     def buf(self) -> np.ndarray:
