@@ -123,7 +123,14 @@ class CalibratorConfig:
     mag_sigma_uT: float = 3.0
     mag_max_dev: float = 0.25               # refuse when |B| or the dip is off by more than this share
     mag_fit_max_residual_uT: float = 4.0    # hard-iron fit: residual of the kept samples
-    mag_fit_max_h_sigma_uT: float = 1.2     # hard-iron fit: sigma of its horizontal part
+    # hard-iron fit: its covariance adds a block jackknife over time (4 blocks) to the least-squares
+    # one, which treats the pairs as independent though soft iron, the field along the path and the
+    # tilt error make them correlated (hard simulator: first fits 1.5-8 uT off horizontally while
+    # claiming 0.3-1.2 uT; with it the claim is 0.5-3.5 uT). The fit is used once the horizontal
+    # sigma is below mag_fit_max_h_sigma_uT. Measured (Tyrex 20 walks; hard sim seeds 1-12):
+    # false publishes 0.93 -> 0.41 % of sim epochs (gate 4 uT: 0.52 %, 2.5 uT: Tyrex worst RMS 0.45)
+    mag_fit_max_h_sigma_uT: float = 3.0     # hard-iron fit: sigma of its horizontal part
+    mag_fit_jackknife_blocks: int = 4
     mag_fit_ransac_trials: int = 40         # hard-iron fit: RANSAC subsets before the trimmed fit
     mag_min_arc_spread: float = 0.06        # heading diversity needed before the hard-iron fit
     mag_mode: str = "heading"               # "vector" (3-D field) or "heading" (east component only)
@@ -315,6 +322,7 @@ class Calibrator:
                                                ransac_trials=cfg.mag_fit_ransac_trials,
                                                max_residual_uT=cfg.mag_fit_max_residual_uT,
                                                max_horizontal_sigma_uT=cfg.mag_fit_max_h_sigma_uT,
+                                               jackknife_blocks=cfg.mag_fit_jackknife_blocks,
                                                latitude_deg=cfg.latitude_deg)
         self._t_epoch_end = float(t[0]) + cfg.epoch_s
         self._last_t = float(t[0]) - self.nominal_dt

@@ -57,7 +57,8 @@ class HardIronCollector:
                  max_residual_uT: float = 4.0, min_arc_spread: float = 0.25, latitude_deg: float = 45.0,
                  min_tilt_spread: float = 0.15, field_down_prior_sigma_uT: float = 15.0,
                  field_range_uT: tuple[float, float] = (22.0, 67.0), max_rounds: int = 8,
-                 ransac_trials: int = 0, ransac_inlier_uT: float = 4.0) -> None:
+                 ransac_trials: int = 0, ransac_inlier_uT: float = 4.0, jackknife_blocks: int = 0) -> None:
+        self.jackknife_blocks = jackknife_blocks
         self.max_rounds = max_rounds
         self.ransac_trials = ransac_trials
         self.ransac_inlier_uT = ransac_inlier_uT
@@ -148,6 +149,13 @@ class HardIronCollector:
             down_sigma, cov_hd = self.field_down_prior_sigma, s2 * dh_dBd
         Pp = np.eye(3) - np.outer(d_mean, d_mean)
         h_sigma = float(np.sqrt(np.max(np.linalg.eigvalsh(Pp @ cov @ Pp))))
+        # the least-squares covariance treats the pairs as independent; the block jackknife shows
+        # how much the fit leans on any one stretch of the walk (horizontal part: the vertical one
+        # is the prior's or the tilt's, and a heading-only filter cannot refine it)
+        cov_jk = self._jackknife_cov(m, d, t, keep, fixed_down)
+        if cov_jk is not None:
+            cov = cov + Pp @ cov_jk @ Pp
+            h_sigma = float(np.sqrt(np.max(np.linalg.eigvalsh(Pp @ cov @ Pp))))
         lo, hi = self.field_range
         if rms > self.max_residual or h_sigma > self.max_h_sigma or not (lo <= B_mean <= hi):
             self.last_reason = (f"residual {rms:.1f} uT (max {self.max_residual:g}), horizontal sigma "
@@ -163,6 +171,27 @@ class HardIronCollector:
             return None
         self.last_reason = "ok"
         return HardIronFit(h, cov, B_mean, float(x[4]), rms, int(keep.sum()), down_sigma, cov_hd)
+
+    def _jackknife_cov(self, m, d, t, keep, fixed_down):
+        """Block jackknife over time: the pairs' residuals are correlated along the walk (soft iron
+        seen at one heading, a field that varies along the path, the filter's tilt error), so
+        the least-squares covariance, which treats them as independent, is several times too small
+        (hard simulator: first-fit errors 1.5-8 uT horizontal against a claimed 0.3-1.2). Leaving
+        out one time block at a time shows how much the fit leans on any one stretch of the walk."""
+        K = self.jackknife_blocks
+        idx = np.nonzero(keep)[0]
+        if K < 2 or idx.size < 2 * K:
+            return None
+        idx = idx[np.argsort(t[idx], kind="stable")]
+        hs = []
+        for blk in np.array_split(np.arange(idx.size), K):
+            sub = np.delete(idx, blk)
+            sol = self._solve(m[sub], d[sub], fixed_down)
+            if sol is None:
+                return None
+            hs.append(sol[0][:3])
+        dh = np.array(hs) - np.mean(hs, axis=0)
+        return (K - 1) / K * dh.T @ dh
 
     def _consensus(self, m: np.ndarray, d: np.ndarray, fixed_down: bool) -> np.ndarray | None:
         """RANSAC: fits on small random subsets (three runs of four consecutive pairs); the pairs

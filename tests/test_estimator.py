@@ -410,6 +410,38 @@ def test_hard_iron_fit_leaves_out_a_disturbance_passed_while_collecting():
     assert np.all(np.abs(disturbed.hard_iron_uT - clean.hard_iron_uT) < 0.1)
 
 
+def test_hard_iron_fit_sigma_counts_the_correlation_of_the_field_along_the_path():
+    """The field a walker meets drifts along the path by a few uT (steel in floors and walls), so
+    the residuals of the pairs are correlated in time and the least-squares covariance, which treats
+    them as independent, claims 0.1-0.5 uT for errors of 1-9 uT. The block jackknife over time makes
+    the horizontal claim honest far more often (measured: 12 of 20 walks within 3 sigma against 1 of
+    20; not all: four blocks see a slow drift only partly)."""
+    from estimator.magcal import HardIronCollector
+
+    h = np.array([-35.0, 52.0, -6.0])
+    m_n = np.array([21.0, 0.0, 42.0])
+    within = {0: 0, 4: 0}
+    for seed in range(20):
+        rng = np.random.default_rng(seed)
+        wander = np.cumsum(rng.normal(0.0, 0.25, (300, 3)), axis=0)  # the field along the path (uT)
+        wander -= wander.mean(axis=0)
+        noise = rng.normal(0.0, 0.5, (300, 3))
+        for blocks in within:
+            col = HardIronCollector(min_arc_spread=0.12, jackknife_blocks=blocks, max_horizontal_sigma_uT=1e9)
+            for k in range(300):  # turning through 250 deg, the arm swinging the device
+                C_nb = rz(math.radians(250.0) * k / 300) @ rx(0.5 * math.sin(2 * math.pi * k / 3.7)) @ rx(-1.2)
+                col.add(0.3 * k, C_nb.T @ (m_n + wander[k]) + h + noise[k], C_nb[2, :])
+            fit = col.fit()
+            assert fit is not None
+            d = col.d[:300].mean(axis=0)
+            d /= np.linalg.norm(d)
+            P = np.eye(3) - np.outer(d, d)  # the horizontal part
+            e = P @ (fit.hard_iron_uT - h)
+            nees = float(e @ np.linalg.solve(P @ fit.cov_uT2 @ P + np.outer(d, d), e))
+            within[blocks] += nees <= 11.8  # 3 sigma of a 2-dof chi-square
+    assert within[0] <= 3 and within[4] >= 10, within
+
+
 def test_hard_iron_fit_finds_the_clean_field_when_most_pairs_are_disturbed():
     """Walking past magnets for most of the collection (as in the Tyrex Dist walks): 60 % of the
     pairs carry a disturbance of 15-150 uT. The clean 40 % agree on one sphere and dip; RANSAC finds
