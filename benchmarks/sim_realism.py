@@ -123,10 +123,52 @@ def walk_metrics(t_s, gyro_rad_s, accel_m_s2, mag_uT, hard_iron_uT) -> dict[str,
                                            -1.0, 1.0)))
         p5, p95 = np.percentile(mn, [5, 95])
         d5, d95 = np.percentile(dip, [5, 95])
+        out["mag_lag_ms"] = mag_lag_ms(t_s, gyro_rad_s, mag_uT, hard_iron_uT)
         out.update(mag_norm_range_uT=float(p95 - p5), mag_norm_std_uT=float(mn.std()),
                    mag_norm_max_dev_uT=float(np.abs(mn - np.median(mn)).max()),
                    dip_range_deg=float(d95 - d5), dip_std_deg=float(dip.std()))
     return out
+
+
+def _boxcar(x: np.ndarray, k: int) -> np.ndarray:
+    c = np.cumsum(np.vstack([np.zeros((1, x.shape[1])), x]), axis=0)
+    return (c[k:] - c[:-k]) / k
+
+
+def mag_lag_ms(t_s, gyro_rad_s, mag_uT, hard_iron_uT, lags_ms=range(-60, 101, 5)) -> float:
+    """How late the magnetometer is against the gyro (ms, positive: the reading shows the field as
+    it was before its time stamp). The field turns in the body at -omega x (m - h), so the rate
+    perpendicular to the field follows from two readings, (m x dm/dt) / |m|^2 (both smoothed over
+    five readings); the lag is the shift of the gyro's rate (smoothed the same) that fits it best,
+    refined by a parabola through the three best shifts."""
+    rows = np.all(np.isfinite(mag_uT), axis=1)
+    tm, mm = t_s[rows], mag_uT[rows]
+    new = np.r_[True, np.any(np.diff(mm, axis=0) != 0, axis=1)]  # held readings count once
+    tm, mm = tm[new], mm[new] - np.asarray(hard_iron_uT)[None]
+    k = 5
+    m_s, t_m = _boxcar(mm, k), _boxcar(tm[:, None], k)[:, 0]
+    dt = np.diff(t_m)
+    mid = 0.5 * (t_m[1:] + t_m[:-1])
+    m_mid = 0.5 * (m_s[1:] + m_s[:-1])
+    w_mag = -np.cross(m_mid, np.diff(m_s, axis=0) / dt[:, None]) / np.sum(m_mid**2, axis=1)[:, None]
+    u = m_mid / np.linalg.norm(m_mid, axis=1)[:, None]
+    n_g = max(1, int(round(k * float(np.median(np.diff(tm))) / float(np.median(np.diff(t_s))))))
+    g_s = _boxcar(np.asarray(gyro_rad_s, float), n_g)
+    t_g = _boxcar(np.asarray(t_s, float)[:, None], n_g)[:, 0]
+    lags = np.asarray(list(lags_ms), float)
+    res = []
+    for lag in lags:
+        g = np.column_stack([np.interp(mid - lag / 1000.0, t_g, g_s[:, i]) for i in range(3)])
+        g_perp = g - np.sum(g * u, axis=1)[:, None] * u
+        res.append(float(np.mean(np.sum((w_mag - g_perp) ** 2, axis=1))))
+    res = np.asarray(res)
+    i = int(np.argmin(res))
+    if 0 < i < len(res) - 1:
+        a, b, c = res[i - 1], res[i], res[i + 1]
+        den = a - 2 * b + c
+        if den > 0:
+            return float(lags[i] + 0.5 * (a - c) / den * (lags[1] - lags[0]))
+    return float(lags[i])
 
 
 def real_metrics(folder: Path) -> dict[str, object]:
@@ -281,6 +323,7 @@ _ROWS = (  # (label, key, index or None, format)
     ("|m| 5-95 % range (uT)", "mag_norm_range_uT", None, "{:.1f}"),
     ("|m| max deviation (uT)", "mag_norm_max_dev_uT", None, "{:.0f}"),
     ("dip 5-95 % range (deg)", "dip_range_deg", None, "{:.1f}"),
+    ("magnetometer lag behind the gyro (ms)", "mag_lag_ms", None, "{:.0f}"),
 )
 
 

@@ -334,3 +334,18 @@ def test_realism_check_metrics():
     got = walk_metrics(w.t_s[sel], w.gyro_rad_s[sel], w.accel_m_s2[sel], w.mag_uT[sel], w.mag_hard_iron_uT)
     assert abs(got["cadence_hz"] - m.gait.f_step_hz) < 0.05 * m.gait.f_step_hz, (got["cadence_hz"], m.gait.f_step_hz)
     assert got["mag_norm_range_uT"] < 30.0  # legacy 5-20 uT anomalies only
+
+
+def test_mag_lag_is_drawn_per_seed_and_measurable_from_the_readings():
+    """The Tyrex Nexus 5's magnetometer lags its gyro by 25-35 ms (benchmarks.sim_realism); the
+    switch reproduces it, and the measurement finds the drawn lag (and none without the switch)."""
+    from benchmarks.sim_realism import mag_lag_ms
+
+    lagged = simulate_walk("dangling", 60.0, 4, final_static_s=5.0, realism=HARD)
+    plain = simulate_walk("dangling", 60.0, 4, final_static_s=5.0, realism=HARD.with_(mag_lag=False))
+    assert 0.02 <= lagged.mag_lag_s <= 0.04 and plain.mag_lag_s == 0.0
+    assert np.array_equal(lagged.gyro_rad_s, plain.gyro_rad_s)  # only the readings move
+    for w, want_ms in ((lagged, 1000.0 * lagged.mag_lag_s), (plain, 0.0)):
+        sel = w.t_s < w.static_start_s
+        got = mag_lag_ms(w.t_s[sel], w.gyro_rad_s[sel], w.mag_uT[sel], w.mag_hard_iron_uT)
+        assert abs(got - want_ms) < 5.0, (got, want_ms)

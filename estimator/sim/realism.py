@@ -43,6 +43,10 @@ angle RMS values are totals over the axes (root-sum-square), rate RMS values per
   the path, +-0.6 m in height, with a 0.15 m core), replacing SensorErrors' Gaussian anomalies.
   Sized after the Tyrex ``Dist`` walks: |m| excursions of 60-460
   uT lasting 2-13 s, dip excursions of 30-120 deg.
+- ``mag_lag``: each magnetometer reading shows the field as it was ``mag_lag_s`` before its time stamp
+  (drawn per seed). Measured on the 20 Tyrex walks (``benchmarks.sim_realism``: the rate that the
+  field's rotation implies against the gyro's): the Nexus 5's readings lag its gyro by 25-35 ms on
+  every walk; at the 100-300 deg/s of a swinging arm that is 3-10 deg of attitude.
 
 The sensor switches (``scale_errors``, ``accel_errors``, ``mag_disturbances``) replace the matching
 ``SensorErrors`` values even when these are ``SensorErrors.none()``; switch them off for a perfect
@@ -60,7 +64,7 @@ __all__ = ["Realism", "SWITCHES"]
 Range = tuple[float, float]
 
 SWITCHES = ("sway", "pointing_wander", "gait_randomness", "heel_strike", "pauses", "scale_errors",
-            "accel_errors", "mag_disturbances", "turns")
+            "accel_errors", "mag_disturbances", "turns", "mag_lag")
 """The switches, in the order their random streams are spawned (new switches go at the end)."""
 
 
@@ -77,6 +81,7 @@ class Realism:
     scale_errors: bool = False
     accel_errors: bool = False
     mag_disturbances: bool = False
+    mag_lag: bool = False
 
     # --- sway and tremor ---
     sway_trunk_rms_deg: Range = (0.2, 0.4)
@@ -120,6 +125,8 @@ class Realism:
     mag_sources_per_min: Range = (4.0, 7.0)
     mag_source_peak_uT: Range = (20.0, 400.0)
     mag_source_offset_m: Range = (0.5, 1.2)
+    # --- magnetometer lag ---
+    mag_lag_s: Range = (0.02, 0.04)
 
     @classmethod
     def legacy(cls) -> "Realism":

@@ -57,7 +57,8 @@ class SimWalk:
     cross-axis sensitivity ``gyro_misalignment`` (3, 3, zero diagonal): measured = (I + diag(scale) +
     misalignment) @ true rate + bias + noise; likewise ``accel_misalignment`` for the accelerometer.
     ``realism`` is the ``Realism`` the walk was made with; ``pauses_s`` the (start, end) of the
-    standing part of each mid-walk pause.
+    standing part of each mid-walk pause; ``mag_lag_s`` how late the magnetometer's readings are
+    (``Realism.mag_lag``: each shows the field as it was that long before its time stamp).
     """
 
     t_s: np.ndarray
@@ -91,6 +92,7 @@ class SimWalk:
     accel_misalignment: np.ndarray = field(default_factory=lambda: np.zeros((3, 3)))
     realism: Realism = field(default_factory=Realism)
     pauses_s: tuple = ()
+    mag_lag_s: float = 0.0
 
     def __len__(self) -> int:
         return len(self.t_s)
@@ -347,6 +349,7 @@ def simulate_walk(context: str, duration_s: float, seed: int, *, rate_hz: float 
 
     c_nb = kin["C_nb"]
     mag = disturbance = None
+    lag_s = 0.0
     centres, fields, radii = _anomalies(motion, rng_mag, e)
     if realism.mag_disturbances:  # replace the Gaussian anomalies by dipole sources
         centres, fields, radii = np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0)
@@ -362,6 +365,9 @@ def simulate_walk(context: str, duration_s: float, seed: int, *, rate_hz: float 
         for c0, m0 in zip(*sources):
             disturbance += _dipole_field(kin["pos_n_m"] - c0[None], m0[None])
         m_b = np.einsum("nji,nj->ni", c_nb, d.mag_earth_n_uT[None] + disturbance)
+        if realism.mag_lag:  # the reading at t shows the field (in the body) as it was at t - lag
+            lag_s = float(streams["mag_lag"].uniform(*realism.mag_lag_s))
+            m_b = np.column_stack([np.interp(t - lag_s, t, m_b[:, k]) for k in range(3)])
         m = np.einsum("ij,nj->ni", d.mag_soft_iron, m_b) + d.mag_hard_iron_uT[None] + m_noise
         if e.mag_lsb_uT:
             m = np.round(m / e.mag_lsb_uT) * e.mag_lsb_uT
@@ -383,6 +389,7 @@ def simulate_walk(context: str, duration_s: float, seed: int, *, rate_hz: float 
         gyro_misalignment=np.zeros((3, 3)) if g_mis is None else g_mis.copy(),
         accel_misalignment=np.zeros((3, 3)) if a_mis is None else a_mis.copy(),
         realism=realism, pauses_s=tuple((a + r, b) for a, b, r in getattr(motion, "pauses", ())),
+        mag_lag_s=lag_s,
     )
 
 
