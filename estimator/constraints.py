@@ -291,20 +291,21 @@ class Magnetometer(Constraint):
 
     def _observe_field(self, cal, m_b, C_nb, t_s):
         cfg = cal.cfg
-        m_n = np.array([cal.field_nd[0], 0.0, cal.field_nd[1]])
+        B_N, B_D = cal.field_nd.tolist()  # plain floats: arithmetic on numpy scalars costs ~10x
+        m_n = np.array([B_N, 0.0, B_D])
         z = m_b - (C_nb.T @ m_n + cal.hard_iron)
         # disturbance: norm and dip of the calibrated field against the learnt reference
         mc = m_b - cal.hard_iron
-        norm = float(np.linalg.norm(mc))
-        ref = float(np.linalg.norm(m_n))
+        norm = math.sqrt(mc.dot(mc))  # np.linalg.norm's own sqrt(x.dot(x)), without its checks
+        ref = math.sqrt(m_n.dot(m_n))
         dip = float(C_nb[2, :] @ mc) / max(norm, 1e-6)
         d_norm = abs(norm - ref)
-        d_dip = abs(dip - cal.field_nd[1] / max(ref, 1e-6)) * ref
+        d_dip = abs(dip - cal.field_nd[1] / max(ref, 1e-6)) * ref  # a numpy scalar: so are sig and S (records)
         sig = (cfg.mag_sigma_uT + 1.0 * d_norm + 1.0 * d_dip) * (1.0 + cfg.mag_env_gain * self.dist_ema)
         H = np.zeros((3, N_STATES))
-        H[:, SL.att] = C_nb.T @ skew(m_n)
+        H[:, SL.att] = C_nb.T @ skew((B_N, 0.0, B_D))
         H[:, SL.mag_hard_iron] = I3
-        H[:, SL.mag_field] = C_nb.T[:, [0, 2]]
+        H[:, SL.mag_field] = C_nb.T[:, ::2]  # north and down
         disturbed = d_norm > cfg.mag_max_dev * ref or d_dip > cfg.mag_max_dev * ref
         self.dist_ema += cfg.mag_env_alpha * (float(disturbed) - self.dist_ema)
         if disturbed:
