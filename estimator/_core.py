@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["CORES", "load", "available", "mechanize", "propagate", "update", "standardize"]
+__all__ = ["CORES", "load", "available", "mechanize", "propagate", "update", "standardize", "stride_lag"]
 
 CORES = ("compiled", "python")
 _ffi = None
@@ -316,3 +316,18 @@ def short_stats(window: np.ndarray) -> list:
     out = np.empty(2 * ch)
     _lib.gc_short_stats(_dptr(b), ns, ch, _dptr(out))
     return out.tolist()
+
+
+def stride_lag(ac_ch: np.ndarray, n: int, lo: int, hi: int):
+    """(ac, k) of MotionDetector._periodicity from the (ch, >= n) autocorrelations ``ac_ch``: ac = the
+    sum of their first n lags over the channels divided by (its lag 0 + 1e-12), and k the stride lag
+    in [lo, hi) found in it (the same bits and the same lag as the numpy code)."""
+    if _lib is None:
+        load()
+    if ac_ch.dtype != np.float64 or ac_ch.ndim != 2 or not ac_ch.flags.c_contiguous or ac_ch.shape[1] < n:
+        raise ValueError(f"stride_lag: ac_ch must be a contiguous float64 (ch, >= {n}) array")
+    if not 0 <= lo and lo + 3 <= hi <= n:
+        raise ValueError("stride_lag: 0 <= lo, lo + 3 <= hi <= n required")
+    ac = np.empty(n)
+    k = _lib.gc_stride_lag(_dptr(ac_ch), ac_ch.shape[0], ac_ch.shape[1], n, lo, hi, _dptr(ac))
+    return ac, k

@@ -104,14 +104,18 @@ class MotionDetector:
     def _periodicity(self) -> tuple[float, float]:
         """Stride period (s) and autocorrelation peak from the long window."""
         n = self.n
+        # the stride (two steps) is the device's period; natural strides last 0.8-1.45 s
+        lo, hi = int(0.75 * self.rate_hz), min(n - 2, int(1.7 * self.rate_hz))
+        if hi <= lo + 2:
+            return 0.0, 0.0
         if self._compiled and _pfu is not None:
             # the same operations (standardisation in C in numpy's order, numpy's own FFT kernels on the
-            # contiguous transposed window, without np.fft's per-call checks), the same bits
+            # contiguous transposed window, without np.fft's per-call checks, the lag search in C), the same bits
             xt = _core.standardize(self.buf)
             spec = _pfu.rfft_n_even(xt, 1, out=np.empty((4, n + 1), complex))  # 2n points: even
             ac_ch = _pfu.irfft((spec * spec.conj()).real, np.reciprocal(float(2 * n)), out=np.empty((4, 2 * n)))
             ac_f = ac_ch[0, :n]  # |f| alone
-            ac = ac_ch[:, :n].sum(axis=0)
+            ac, k = _core.stride_lag(ac_ch, n, lo, hi)
         else:
             x = self.buf - self.buf.mean(axis=0)
             # normalise each channel so gyro and accel contribute alike
@@ -120,20 +124,16 @@ class MotionDetector:
             ac_ch = np.fft.irfft((spec * spec.conj()).real, axis=0)[:n]
             ac_f = ac_ch[:, 0]
             ac = ac_ch.sum(axis=1)
-        ac = ac / (ac[0] + 1e-12)  # biased estimate: favours the shortest lag of equal peaks
-        # the stride (two steps) is the device's period; natural strides last 0.8-1.45 s
-        lo, hi = int(0.75 * self.rate_hz), min(n - 2, int(1.7 * self.rate_hz))
-        if hi <= lo + 2:
-            return 0.0, 0.0
-        seg = ac[lo:hi]
-        best = float(seg.max())
-        # the first local maximum close to the best one (a stride, not three steps)
-        k = int(np.argmax(seg)) + lo
-        seg = seg.tolist()  # the same comparisons on Python floats: faster than numpy scalars
-        for i in range(1, len(seg) - 1):
-            if seg[i] >= seg[i - 1] and seg[i] >= seg[i + 1] and seg[i] >= 0.85 * best:
-                k = i + lo
-                break
+            ac = ac / (ac[0] + 1e-12)  # biased estimate: favours the shortest lag of equal peaks
+            seg = ac[lo:hi]
+            best = float(seg.max())
+            # the first local maximum close to the best one (a stride, not three steps)
+            k = int(np.argmax(seg)) + lo
+            seg = seg.tolist()  # the same comparisons on Python floats: faster than numpy scalars
+            for i in range(1, len(seg) - 1):
+                if seg[i] >= seg[i - 1] and seg[i] >= seg[i + 1] and seg[i] >= 0.85 * best:
+                    k = i + lo
+                    break
         # the periodicity at that lag: of all channels together, or of |f| alone, whichever is
         # higher. Every step jolts |f|, so |f| repeats at the stride whatever the hand does; the
         # rates of a phone held in front of a slow walker (texting, phoning) follow the hand and

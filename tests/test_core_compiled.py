@@ -239,3 +239,31 @@ def test_motion_detector_compiled_statistics_are_bit_for_bit_numpys(rate_hz):
         assert np.array_equal(det[False].buf, det[True].buf)
         periodic += a.periodicity > 0.0
     assert periodic > 100  # the periodicity was evaluated (and compared) many times
+
+
+def test_stride_lag_is_the_numpy_search():
+    """_core.stride_lag (the channel sum, normalisation and lag search of MotionDetector._periodicity in
+    C) against the numpy code: the same ac bits and the same lag, with ties (the first wins), plateaus
+    and a NaN (numpy's max and argmax: the first NaN)."""
+    rng = np.random.default_rng(11)
+    n, lo, hi = 254, 74, 168
+    for trial in range(300):
+        ac_ch = rng.normal(0.0, 1.0, (4, 2 * n))
+        ac_ch[:, 0] += 40.0
+        if trial % 3 == 1:
+            ac_ch[:, lo + 5:lo + 12] = ac_ch[:, lo + 5:lo + 6]  # a plateau
+        if trial % 7 == 2:
+            ac_ch[1, lo + int(rng.integers(0, hi - lo))] = np.nan
+        ac_ref = ac_ch[:, :n].sum(axis=0)
+        ac_ref = ac_ref / (ac_ref[0] + 1e-12)
+        seg = ac_ref[lo:hi]
+        best = float(seg.max())
+        k_ref = int(np.argmax(seg)) + lo
+        s = seg.tolist()
+        for i in range(1, len(s) - 1):
+            if s[i] >= s[i - 1] and s[i] >= s[i + 1] and s[i] >= 0.85 * best:
+                k_ref = i + lo
+                break
+        ac, k = _core.stride_lag(ac_ch, n, lo, hi)
+        assert k == k_ref
+        assert np.array_equal(ac, ac_ref, equal_nan=True)

@@ -516,3 +516,42 @@ void gc_short_stats(const double *b, int ns, int ch, double *out)
         v[j] = (q >= 0.0 || q != q) ? q : 0.0;
     }
 }
+
+/* ------------------------------------------------------------------ motion detector stride lag
+ * MotionDetector._periodicity after the FFT. ac (n) = the ch autocorrelations ac_ch (ch rows, `stride`
+ * doubles apart; the first n of each) summed row by row (numpy's sum down axis 0: the first row, then
+ * + each next), then divided by (ac[0] + 1e-12). Returns the stride lag in [lo, hi): the first local
+ * maximum of ac[lo:hi] within 0.85 of its maximum, else the (first) maximum; numpy's max and argmax,
+ * NaN included (the first NaN is both). hi - lo >= 3. */
+int gc_stride_lag(const double *ac_ch, int ch, long stride, int n, int lo, int hi, double *ac)
+{
+    for (int j = 0; j < n; j++) {
+        double s = ac_ch[j];
+        for (int c = 1; c < ch; c++)
+            s += ac_ch[c * stride + j];
+        ac[j] = s;
+    }
+    double d = ac[0] + 1e-12;
+    for (int j = 0; j < n; j++)
+        ac[j] = ac[j] / d;
+    const double *seg = ac + lo;
+    int m = hi - lo, kmax = 0;
+    double best = seg[0];
+    if (best == best)
+        for (int i = 1; i < m; i++) {
+            double v = seg[i];
+            if (v != v) {
+                best = v;
+                kmax = i;
+                break;
+            }
+            if (v > best) {
+                best = v;
+                kmax = i;
+            }
+        }
+    for (int i = 1; i < m - 1; i++)
+        if (seg[i] >= seg[i - 1] && seg[i] >= seg[i + 1] && seg[i] >= 0.85 * best)
+            return i + lo;
+    return kmax + lo;
+}

@@ -13,3 +13,4 @@ void gc_propagate_epoch(const double *P, int n, const double *acc, const int *la
                         const double *Qrate, double *Phi, double *Q, double *Pout, double *work,
                         int *idx, int *cnt);
 void gc_short_stats(const double *b, int ns, int ch, double *out);
+int gc_stride_lag(const double *ac_ch, int ch, long stride, int n, int lo, int hi, double *ac);
