@@ -22,6 +22,7 @@ Pure and deterministic: numpy and math only, no I/O, no clocks, no random number
 
 from __future__ import annotations
 
+import bisect
 import collections
 import math
 from dataclasses import dataclass, field
@@ -234,7 +235,7 @@ class Calibrator:
             self._initialize(data)
         i = 0
         n = data.shape[0]
-        t = data[:, 0]
+        t = data[:, 0].tolist()  # plain floats (numpy scalars cost ~10x per comparison)
         # An epoch closes with the sample that reaches its end to within half a sample period: that
         # sample belongs to it, so the epoch is out as soon as that sample is in, without waiting
         # for the next one (which a device sending 8 samples per frame delivers 40 ms later). The
@@ -242,7 +243,7 @@ class Calibrator:
         half = 0.5 * self.nominal_dt
         while i < n:
             end_t = self._t_epoch_end
-            j = int(np.searchsorted(t, end_t - half, side="left"))
+            j = bisect.bisect_left(t, end_t - half)  # np.searchsorted's binary search, the same steps
             if j < n:
                 if t[j] < end_t + half:
                     j += 1
@@ -338,7 +339,7 @@ class Calibrator:
         self._ep_acc = None
         self._pending_mag = None
         self._last_motion = None
-        self._sigma_out = None
+        self._slow_out = None
         self._initialized = True
 
     # ------------------------------------------------------------------ one epoch
@@ -415,7 +416,7 @@ class Calibrator:
             if cfg.accel_scale == "learn":
                 self.kf.consider[SL.accel_scale] = False
         self._evaluate(t_end, state, bg_sig)
-        self._sigma_out = None
+        self._slow_out = None
         return self._state_out(t_end, ms, tuple(active), tuple(records))
 
     def _evaluate(self, t_s: float, state: str, bg_sig: np.ndarray) -> None:
@@ -466,26 +467,29 @@ class Calibrator:
         return True
 
     def _state_out(self, t_end, ms, active, records) -> CalibrationState:
-        if self._sigma_out is None:  # P changes only in filter epochs (and gaps): cache between them
-            self._sigma_out = (tuple(self.kf.sigma(SL.gyro_bias).tolist()),
-                               tuple(self.kf.sigma(SL.gyro_scale).tolist()))
-        bg = self.bg.tolist()
+        slow = self._slow_out
+        if slow is None:  # P, the estimates and the verdicts change only in filter epochs (and gaps): cached between
+            bg = self.bg.tolist()
+            slow = self._slow_out = (
+                tuple(self.kf.sigma(SL.gyro_bias).tolist()), tuple(self.kf.sigma(SL.gyro_scale).tolist()),
+                (bg[0], bg[1], bg[2]), tuple(self.sg.tolist()), tuple(self.ba.tolist()), tuple(self._published),
+                tuple(self._published_bias), tuple(self.hard_iron.tolist()) if self.mag_ready else None)
         return CalibrationState(
             t_s=t_end,
-            gyro_bias_rad_s=(bg[0], bg[1], bg[2]),
-            gyro_bias_sigma_rad_s=self._sigma_out[0],
-            gyro_scale=tuple(self.sg.tolist()),
-            gyro_scale_sigma=self._sigma_out[1],
-            accel_bias_m_s2=tuple(self.ba.tolist()),
+            gyro_bias_rad_s=slow[2],
+            gyro_bias_sigma_rad_s=slow[0],
+            gyro_scale=slow[3],
+            gyro_scale_sigma=slow[1],
+            accel_bias_m_s2=slow[4],
             q_nb=tuple(self.q_nb),
             pos_n_m=tuple(self.r_n),
             vel_n_m_s=tuple(self.v_n),
             motion=ms.state if ms is not None else "high_dynamics",
             active=active,
-            published=tuple(self._published),
-            published_bias_rad_s=tuple(self._published_bias),
+            published=slow[5],
+            published_bias_rad_s=slow[6],
             mag_calibrated=self.mag_ready,
-            mag_hard_iron_uT=tuple(self.hard_iron.tolist()) if self.mag_ready else None,
+            mag_hard_iron_uT=slow[7],
             stride_period_s=ms.stride_period_s if ms is not None else 0.0,
             records=records,
         )
@@ -617,7 +621,7 @@ class Calibrator:
 
     def _gap(self, dt: float) -> None:
         """A gap in the data: the motion during it is unknown, so inflate attitude and velocity."""
-        self._sigma_out = None
+        self._slow_out = None
         P = self.kf.P
         idx = np.arange(SL.att.start, SL.att.stop)
         P[idx, idx] += (0.5 * dt) ** 2  # up to ~30 deg/s of unseen rotation
