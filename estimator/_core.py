@@ -186,9 +186,10 @@ class Workspace:
         self._pointers()
 
     def epoch(self, blk: np.ndarray, bg, sg, ba, sa, q_nb, v_n, r_n, last_t: float, v_sum: np.ndarray,
-              v_sq: np.ndarray):
+              v_sq: np.ndarray, motion_rows: np.ndarray | None = None):
         """``mechanize`` over one output epoch, the integrals added into ``acc`` and the velocity
-        statistics into ``v_sum``, ``v_sq`` (float64 (3,) arrays, in place).
+        statistics into ``v_sum``, ``v_sq`` (float64 (3,) arrays, in place); with ``motion_rows`` (the
+        view ``MotionDetector.reserve`` returns) also ``MotionDetector.push`` of the raw samples.
 
         Returns (q_nb, v_n, r_n, last_t, mag_row, q_at_mag, gaps)."""
         blk = np.ascontiguousarray(blk, dtype=float)
@@ -209,11 +210,20 @@ class Workspace:
             for a in (v_sum, v_sq):
                 if a.dtype != np.float64 or a.shape != (3,) or not a.flags.c_contiguous:
                     raise ValueError("epoch: v_sum and v_sq must be contiguous float64 (3,) arrays")
-            fb = self._ffi.from_buffer
-            self._v = vs = (v_sum, v_sq, fb("double[]", v_sum), fb("double[]", v_sq))
+            self._v = vs = (v_sum, v_sq, self._ffi.from_buffer("double[]", v_sum),
+                            self._ffi.from_buffer("double[]", v_sq))
         p = self._p
-        n_gaps = self._lib.gc_epoch(self._ffi.from_buffer("double[]", blk), n, p["par"], p["st"], p["out"], p["gaps"],
-                                    p["acc"], 1 if self.first else 0, vs[2], vs[3])
+        fb = self._ffi.from_buffer
+        if motion_rows is None:
+            mrows, mk = self._ffi.NULL, 0
+        else:
+            mk = motion_rows.shape[0]
+            if motion_rows.dtype != np.float64 or motion_rows.shape != (mk, 4) or mk > n or \
+                    not motion_rows.flags.c_contiguous:
+                raise ValueError("epoch: motion_rows must be a contiguous float64 (k <= n, 4) array")
+            mrows = fb("double[]", motion_rows)
+        n_gaps = self._lib.gc_epoch(fb("double[]", blk), n, p["par"], p["st"], p["out"], p["gaps"], p["acc"],
+                                    1 if self.first else 0, vs[2], vs[3], mrows, mk)
         self.first = False
         s = self.st.tolist()
         o = self.out[35:40].tolist()

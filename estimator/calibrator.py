@@ -349,15 +349,16 @@ class Calibrator:
         self.epoch_counter += 1
         records: list[UpdateRecord] = []
         active: list[str] = []
-        if self._compiled:  # the epoch's integrals are summed into the filter epoch's in C
-            ep, mag_sample, q_at_mag = self._mechanize_compiled(blk, epoch=False)
+        # the motion detector gets the raw rates: it uses only their spread (and mean-removed
+        # periodicity), which a constant bias does not change; removing the current estimate would put a
+        # step into its window each time an update moves the estimate, and a device lying still would
+        # look moved
+        if self._compiled:  # in C: the integrals summed into the filter epoch's, the rows into the motion window
+            ep, mag_sample, q_at_mag = self._mechanize_compiled(blk, False, self.motion.reserve(blk.shape[0]))
         else:
             ep, mag_sample, q_at_mag = self._mechanize(blk)
+            self.motion.push(blk[:, 4:7], blk[:, 1:4])
         t_end = self._last_t
-        # raw rates: the detector uses only their spread (and mean-removed periodicity), which a
-        # constant bias does not change; removing the current estimate would put a step into its
-        # window each time an update moves the estimate, and a device lying still would look moved
-        self.motion.push(blk[:, 4:7], blk[:, 1:4])
         if mag_sample is not None:
             self._pending_mag = (mag_sample, q_at_mag)
         if ep is not None:  # the Python core: the filter epoch's integrals
@@ -600,13 +601,14 @@ class Calibrator:
                     np.array(((F0, F1, F2), (F3, F4, F5), (F6, F7, F8))), np.array((fn0, fn1, fn2)), yaw)
         return ep, mag_sample, q_at_mag
 
-    def _mechanize_compiled(self, blk: np.ndarray, epoch: bool = True):
+    def _mechanize_compiled(self, blk: np.ndarray, epoch: bool = True, motion_rows: np.ndarray | None = None):
         """``_mechanize`` in C (estimator/_core.py): the same floating-point operations, bit for bit.
         The epoch's integrals are also added into the filter epoch's in C (``Workspace.acc``);
-        ``epoch=False`` returns None in place of this epoch's ``_Epoch`` (``_process_epoch`` needs none)."""
+        ``epoch=False`` returns None in place of this epoch's ``_Epoch`` (``_process_epoch`` needs none);
+        ``motion_rows`` (``MotionDetector.reserve``) get the motion detector's rows of ``blk``."""
         (self.q_nb, self.v_n, self.r_n, self._last_t, mag_row, q_at_mag,
          gaps) = self._ws.epoch(blk, self.bg, self.sg, self.ba, self.sa, self.q_nb, self.v_n, self.r_n,
-                                self._last_t, self._v_sum, self._v_sq)
+                                self._last_t, self._v_sum, self._v_sq, motion_rows)
         for dt in gaps:  # P is not read in the loop, so the gaps can be applied after it, in order
             self.n_gaps += 1
             self._gap(dt)

@@ -83,18 +83,26 @@ class MotionDetector:
         k = accel_m_s2.shape[0]
         if k == 0:
             return
+        rows = self.reserve(k)
+        k = rows.shape[0]
+        accel_m_s2, gyro_rad_s = accel_m_s2[-k:], gyro_rad_s[-k:]
+        np.sqrt(np.einsum("ij,ij->i", accel_m_s2, accel_m_s2), out=rows[:, 0])
+        rows[:, 1:] = gyro_rad_s
+
+    def reserve(self, k: int) -> np.ndarray:
+        """``push``'s bookkeeping for k > 0 new rows; returns the window rows to write (a view), for the
+        newest min(k, n) of them: |f|, then the three rates (the compiled calibrator writes them in C)."""
         self.count += k
         self._period_age += k
         self._new += k
         st, n, end = self._store, self.n, self._end
         if k >= n:  # only the newest n rows stay: they are the whole window
-            accel_m_s2, gyro_rad_s, k, end = accel_m_s2[-n:], gyro_rad_s[-n:], n, 0
+            k, end = n, 0
         elif end + k > st.shape[0]:
             st[:n] = st[end - n:end]
             end = n
-        np.sqrt(np.einsum("ij,ij->i", accel_m_s2, accel_m_s2), out=st[end:end + k, 0])
-        st[end:end + k, 1:] = gyro_rad_s
         self._end = end + k
+        return st[end:end + k]
 
     @property
     def buf(self) -> np.ndarray:

@@ -267,3 +267,26 @@ def test_stride_lag_is_the_numpy_search():
         ac, k = _core.stride_lag(ac_ch, n, lo, hi)
         assert k == k_ref
         assert np.array_equal(ac, ac_ref, equal_nan=True)
+
+
+def test_epoch_writes_the_motion_window_as_push():
+    """Workspace.epoch with MotionDetector.reserve's rows (the compiled calibrator's motion push, in C)
+    leaves the window and counters of MotionDetector.push, bit for bit: chunks shorter than, equal to
+    and longer than the window, rows the mechanization skips (repeated and backwards time stamps)."""
+    from estimator.motion import MotionDetector
+
+    rows = _walk_rows(2, n=3000)
+    cal = Calibrator(CalibratorConfig(core="compiled"))
+    cal._initialize(rows[:30])
+    ref, det = (MotionDetector(100.0, 9.8, compiled=True) for _ in range(2))
+    rng = np.random.default_rng(3)
+    i, k = 30, 0
+    while i < rows.shape[0]:
+        step = {5: ref.n, 9: ref.n + 40}.get(k, int(rng.integers(1, 30)))
+        blk = np.ascontiguousarray(rows[i:i + step])
+        ref.push(blk[:, 4:7], blk[:, 1:4])
+        cal._mechanize_compiled(blk, False, det.reserve(blk.shape[0]))
+        assert np.array_equal(det.buf, ref.buf)
+        assert (det.count, det._period_age, det._new, det._end) == (ref.count, ref._period_age, ref._new, ref._end)
+        i += step
+        k += 1

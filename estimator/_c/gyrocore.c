@@ -398,9 +398,12 @@ void gc_standardize(const double *b, int n, int ch, double *out)
  * gc_mechanize, then what Calibrator._process_epoch does with its result on the Python core:
  * acc (32: C[9] W[9] F[9] fn[3] T yaw, the filter epoch's integrals) = this epoch's when first != 0,
  * else acc += this epoch's (element by element, as numpy's acc.C += ep.C ...); the window velocity
- * statistics v_sum (3) += v_end, v_sq (3) += v_end * v_end. Returns the number of gaps. */
+ * statistics v_sum (3) += v_end, v_sq (3) += v_end * v_end; and MotionDetector.push of the raw
+ * samples when mrows is not NULL: its newest mk rows (every row, also those the mechanization skips)
+ * into mrows (mk x 4: |f|, gyro xyz), |f| = sqrt((ax^2 + az^2) + ay^2), the order in which numpy's
+ * einsum "ij,ij->i" sums 3 columns. Returns the number of gaps. */
 int gc_epoch(const double *blk, int n, const double *par, double *st, double *out, double *gaps,
-             double *acc, int first, double *v_sum, double *v_sq)
+             double *acc, int first, double *v_sum, double *v_sq, double *mrows, int mk)
 {
     int n_gaps = gc_mechanize(blk, n, par, st, out, gaps);
     if (first)
@@ -414,6 +417,15 @@ int gc_epoch(const double *blk, int n, const double *par, double *st, double *ou
         v_sum[i] += v;
         v_sq[i] += v * v;
     }
+    if (mrows)
+        for (int r = 0; r < mk; r++) {
+            const double *row = blk + 10 * (n - mk + r);
+            double *m = mrows + 4 * r;
+            m[0] = sqrt((row[4] * row[4] + row[6] * row[6]) + row[5] * row[5]);
+            m[1] = row[1];
+            m[2] = row[2];
+            m[3] = row[3];
+        }
     return n_gaps;
 }
 

@@ -8,7 +8,7 @@ int gc_update(const double *P, int n, const double *H, int m, const double *R, i
               double *work, int *hidx, int *hcnt);
 void gc_standardize(const double *b, int n, int ch, double *out);
 int gc_epoch(const double *blk, int n, const double *par, double *st, double *out, double *gaps,
-             double *acc, int first, double *v_sum, double *v_sq);
+             double *acc, int first, double *v_sum, double *v_sq, double *mrows, int mk);
 void gc_propagate_epoch(const double *P, int n, const double *acc, const int *lay, const double *prm,
                         const double *Qrate, double *Phi, double *Q, double *Pout, double *work,
                         int *idx, int *cnt);
