@@ -428,7 +428,8 @@ class Calibrator:
         not yet a calibration). Once published, an axis keeps its last evaluated value."""
         cfg = self.cfg
         hist = self._bias_hist
-        hist.append((t_s, self.bg.copy()))
+        bg = self.bg.tolist()  # plain floats: the same comparisons as on numpy arrays, faster
+        hist.append((t_s, bg))
         while len(hist) > 2 and hist[1][0] <= t_s - cfg.publish_stable_s:
             hist.popleft()
         old_t, old_b = hist[0]
@@ -436,17 +437,18 @@ class Calibrator:
             return
         if not self._nis_ema < cfg.publish_nis_max:
             return
-        moved = np.abs(self.bg - old_b)
+        moved = [abs(b - o) for b, o in zip(bg, old_b)]
+        sigma = bg_sig.tolist()
         # an axis that claims to be known (sigma below 0.5 deg/s) yet moved by several sigma shows
         # the filter inconsistent: its correlated axes are not published either (a heading axis
         # pulled in by a late magnetometer drags the axes that share the tilt with it)
-        if np.any((bg_sig < 0.5 * DEG) & (moved > 3.0 * bg_sig)):
+        if any(sig < 0.5 * DEG and mv > 3.0 * sig for sig, mv in zip(sigma, moved)):
             return
         for ax in range(3):
-            sig = float(bg_sig[ax])
+            sig = sigma[ax]
             if sig < cfg.publish_sigma_dps * DEG and moved[ax] < cfg.publish_stable_k * sig:
                 self._published[ax] = True
-                self._published_bias[ax] = float(self.bg[ax])
+                self._published_bias[ax] = bg[ax]
 
     def _apply(self, name: str, obs: Observation, t_s: float, records: list, active: list) -> bool:
         """Gate, update, record and inject one observation; True when it was accepted."""
@@ -639,7 +641,7 @@ class Calibrator:
         if T <= 0:
             return
         Phi = self._Phi
-        Fn = skew(ep.fn)  # integral of [f_n x]
+        Fn = skew(ep.fn.tolist())  # integral of [f_n x] (from plain floats: faster, the same array)
         s_head = math.sqrt(max(float(self.kf.P[SL.att.start + 2, SL.att.start + 2]), 0.0))
         decouple = not cfg.heading_accel_coupling and s_head > cfg.heading_coupling_min_sigma_deg * DEG
         if decouple:

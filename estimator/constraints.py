@@ -229,7 +229,7 @@ class AccelTight(Constraint):
         f_nom = -Cbn @ g_n
         f_pred = f_nom * (1.0 + cal.sa) + cal.ba
         H = np.zeros((3, N_STATES))
-        H[:, SL.att] = -Cbn @ skew(g_n) * (1.0 + cal.sa)[:, None]
+        H[:, SL.att] = -Cbn @ skew((0.0, 0.0, cal.g)) * (1.0 + cal.sa)[:, None]  # skew(g_n), from floats
         H[:, SL.accel_bias] = I3
         H[:, SL.accel_scale] = np.diag(f_nom)
         return Observation(f_b - f_pred, H, np.full(3, sig**2))
