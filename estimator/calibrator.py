@@ -418,7 +418,7 @@ class Calibrator:
                 self.kf.consider[SL.accel_scale] = False
         self._evaluate(t_end, state, bg_sig)
         self._slow_out = None
-        return self._state_out(t_end, ms, tuple(active), tuple(records))
+        return self._state_out(t_end, ms, tuple(active), tuple(records), bg_sig)
 
     def _evaluate(self, t_s: float, state: str, bg_sig: np.ndarray) -> None:
         """Evaluation before feedback: an axis is published when its sigma is small, the recent
@@ -469,12 +469,15 @@ class Calibrator:
         self._nis_ema += 0.05 * (min(r, 20.0) - self._nis_ema)
         return True
 
-    def _state_out(self, t_end, ms, active, records) -> CalibrationState:
+    def _state_out(self, t_end, ms, active, records, bg_sig: np.ndarray | None = None) -> CalibrationState:
+        """The output epoch's state; ``bg_sig``: the gyro bias sigma when the caller has it (of this P)."""
         slow = self._slow_out
         if slow is None:  # P, the estimates and the verdicts change only in filter epochs (and gaps): cached between
             bg = self.bg.tolist()
+            if bg_sig is None:
+                bg_sig = self.kf.sigma(SL.gyro_bias)
             slow = self._slow_out = (
-                tuple(self.kf.sigma(SL.gyro_bias).tolist()), tuple(self.kf.sigma(SL.gyro_scale).tolist()),
+                tuple(bg_sig.tolist()), tuple(self.kf.sigma(SL.gyro_scale).tolist()),
                 (bg[0], bg[1], bg[2]), tuple(self.sg.tolist()), tuple(self.ba.tolist()), tuple(self._published),
                 tuple(self._published_bias), tuple(self.hard_iron.tolist()) if self.mag_ready else None)
         return CalibrationState(
