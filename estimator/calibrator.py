@@ -471,31 +471,31 @@ class Calibrator:
 
     def _state_out(self, t_end, ms, active, records, bg_sig: np.ndarray | None = None) -> CalibrationState:
         """The output epoch's state; ``bg_sig``: the gyro bias sigma when the caller has it (of this P)."""
-        slow = self._slow_out
-        if slow is None:  # P, the estimates and the verdicts change only in filter epochs (and gaps): cached between
+        if self._slow_out is None:  # P, the estimates and the verdicts change only in filter epochs (and gaps)
             bg = self.bg.tolist()
             if bg_sig is None:
                 bg_sig = self.kf.sigma(SL.gyro_bias)
-            slow = self._slow_out = (
+            self._slow_out = (
                 tuple(bg_sig.tolist()), tuple(self.kf.sigma(SL.gyro_scale).tolist()),
                 (bg[0], bg[1], bg[2]), tuple(self.sg.tolist()), tuple(self.ba.tolist()), tuple(self._published),
                 tuple(self._published_bias), tuple(self.hard_iron.tolist()) if self.mag_ready else None)
+        sig_bg, sig_sg, bg, sg, ba, published, published_bias, hard_iron = self._slow_out
         return CalibrationState(
             t_s=t_end,
-            gyro_bias_rad_s=slow[2],
-            gyro_bias_sigma_rad_s=slow[0],
-            gyro_scale=slow[3],
-            gyro_scale_sigma=slow[1],
-            accel_bias_m_s2=slow[4],
+            gyro_bias_rad_s=bg,
+            gyro_bias_sigma_rad_s=sig_bg,
+            gyro_scale=sg,
+            gyro_scale_sigma=sig_sg,
+            accel_bias_m_s2=ba,
             q_nb=tuple(self.q_nb),
             pos_n_m=tuple(self.r_n),
             vel_n_m_s=tuple(self.v_n),
             motion=ms.state if ms is not None else "high_dynamics",
             active=active,
-            published=slow[5],
-            published_bias_rad_s=slow[6],
+            published=published,
+            published_bias_rad_s=published_bias,
             mag_calibrated=self.mag_ready,
-            mag_hard_iron_uT=slow[7],
+            mag_hard_iron_uT=hard_iron,
             stride_period_s=ms.stride_period_s if ms is not None else 0.0,
             records=records,
         )
