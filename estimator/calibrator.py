@@ -22,6 +22,7 @@ Pure and deterministic: numpy and math only, no I/O, no clocks, no random number
 
 from __future__ import annotations
 
+import bisect
 import collections
 import math
 from dataclasses import dataclass, field
@@ -241,7 +242,7 @@ class Calibrator:
             self._initialize(data)
         i = 0
         n = data.shape[0]
-        t = data[:, 0]
+        t = data[:, 0].tolist()  # plain floats (numpy scalars cost ~10x per comparison)
         # An epoch closes with the sample that reaches its end to within half a sample period: that
         # sample belongs to it, so the epoch is out as soon as that sample is in, without waiting
         # for the next one (which a device sending 8 samples per frame delivers 40 ms later). The
@@ -249,7 +250,7 @@ class Calibrator:
         half = 0.5 * self.nominal_dt
         while i < n:
             end_t = self._t_epoch_end
-            j = int(np.searchsorted(t, end_t - half, side="left"))
+            j = bisect.bisect_left(t, end_t - half)  # np.searchsorted's binary search, the same steps
             if j < n:
                 if t[j] < end_t + half:
                     j += 1
@@ -346,7 +347,7 @@ class Calibrator:
         self._ep_acc = None
         self._pending_mag = None
         self._last_motion = None
-        self._sigma_out = None
+        self._slow_out = None
         self._initialized = True
 
     # ------------------------------------------------------------------ one epoch
@@ -356,15 +357,16 @@ class Calibrator:
         self.epoch_counter += 1
         records: list[UpdateRecord] = []
         active: list[str] = []
-        if self._compiled:  # the epoch's integrals are summed into the filter epoch's in C
-            ep, mag_sample, q_at_mag = self._mechanize_compiled(blk, epoch=False)
+        # the motion detector gets the raw rates: it uses only their spread (and mean-removed
+        # periodicity), which a constant bias does not change; removing the current estimate would put a
+        # step into its window each time an update moves the estimate, and a device lying still would
+        # look moved
+        if self._compiled:  # in C: the integrals summed into the filter epoch's, the rows into the motion window
+            ep, mag_sample, q_at_mag = self._mechanize_compiled(blk, False, self.motion.reserve(blk.shape[0]))
         else:
             ep, mag_sample, q_at_mag = self._mechanize(blk)
+            self.motion.push(blk[:, 4:7], blk[:, 1:4])
         t_end = self._last_t
-        # raw rates: the detector uses only their spread (and mean-removed periodicity), which a
-        # constant bias does not change; removing the current estimate would put a step into its
-        # window each time an update moves the estimate, and a device lying still would look moved
-        self.motion.push(blk[:, 4:7], blk[:, 1:4])
         if mag_sample is not None:
             self._pending_mag = (mag_sample, q_at_mag)
         if ep is not None:  # the Python core: the filter epoch's integrals
@@ -423,8 +425,8 @@ class Calibrator:
             if cfg.accel_scale == "learn":
                 self.kf.consider[SL.accel_scale] = False
         self._evaluate(t_end, state, bg_sig)
-        self._sigma_out = None
-        return self._state_out(t_end, ms, tuple(active), tuple(records))
+        self._slow_out = None
+        return self._state_out(t_end, ms, tuple(active), tuple(records), bg_sig)
 
     def _evaluate(self, t_s: float, state: str, bg_sig: np.ndarray) -> None:
         """Evaluation before feedback: an axis is published when its sigma is small, the recent
@@ -434,7 +436,8 @@ class Calibrator:
         not yet a calibration). Once published, an axis keeps its last evaluated value."""
         cfg = self.cfg
         hist = self._bias_hist
-        hist.append((t_s, self.bg.copy()))
+        bg = self.bg.tolist()  # plain floats: the same comparisons as on numpy arrays, faster
+        hist.append((t_s, bg))
         while len(hist) > 2 and hist[1][0] <= t_s - cfg.publish_stable_s:
             hist.popleft()
         old_t, old_b = hist[0]
@@ -442,17 +445,18 @@ class Calibrator:
             return
         if not self._nis_ema < cfg.publish_nis_max:
             return
-        moved = np.abs(self.bg - old_b)
+        moved = [abs(b - o) for b, o in zip(bg, old_b)]
+        sigma = bg_sig.tolist()
         # an axis that claims to be known (sigma below 0.5 deg/s) yet moved by several sigma shows
         # the filter inconsistent: its correlated axes are not published either (a heading axis
         # pulled in by a late magnetometer drags the axes that share the tilt with it)
-        if np.any((bg_sig < 0.5 * DEG) & (moved > 3.0 * bg_sig)):
+        if any(sig < 0.5 * DEG and mv > 3.0 * sig for sig, mv in zip(sigma, moved)):
             return
         for ax in range(3):
-            sig = float(bg_sig[ax])
+            sig = sigma[ax]
             if sig < cfg.publish_sigma_dps * DEG and moved[ax] < cfg.publish_stable_k * sig:
                 self._published[ax] = True
-                self._published_bias[ax] = float(self.bg[ax])
+                self._published_bias[ax] = bg[ax]
 
     def _apply(self, name: str, obs: Observation, t_s: float, records: list, active: list) -> bool:
         """Gate, update, record and inject one observation; True when it was accepted."""
@@ -473,27 +477,33 @@ class Calibrator:
         self._nis_ema += 0.05 * (min(r, 20.0) - self._nis_ema)
         return True
 
-    def _state_out(self, t_end, ms, active, records) -> CalibrationState:
-        if self._sigma_out is None:  # P changes only in filter epochs (and gaps): cache between them
-            self._sigma_out = (tuple(self.kf.sigma(SL.gyro_bias).tolist()),
-                               tuple(self.kf.sigma(SL.gyro_scale).tolist()))
-        bg = self.bg.tolist()
+    def _state_out(self, t_end, ms, active, records, bg_sig: np.ndarray | None = None) -> CalibrationState:
+        """The output epoch's state; ``bg_sig``: the gyro bias sigma when the caller has it (of this P)."""
+        if self._slow_out is None:  # P, the estimates and the verdicts change only in filter epochs (and gaps)
+            bg = self.bg.tolist()
+            if bg_sig is None:
+                bg_sig = self.kf.sigma(SL.gyro_bias)
+            self._slow_out = (
+                tuple(bg_sig.tolist()), tuple(self.kf.sigma(SL.gyro_scale).tolist()),
+                (bg[0], bg[1], bg[2]), tuple(self.sg.tolist()), tuple(self.ba.tolist()), tuple(self._published),
+                tuple(self._published_bias), tuple(self.hard_iron.tolist()) if self.mag_ready else None)
+        sig_bg, sig_sg, bg, sg, ba, published, published_bias, hard_iron = self._slow_out
         return CalibrationState(
             t_s=t_end,
-            gyro_bias_rad_s=(bg[0], bg[1], bg[2]),
-            gyro_bias_sigma_rad_s=self._sigma_out[0],
-            gyro_scale=tuple(self.sg.tolist()),
-            gyro_scale_sigma=self._sigma_out[1],
-            accel_bias_m_s2=tuple(self.ba.tolist()),
+            gyro_bias_rad_s=bg,
+            gyro_bias_sigma_rad_s=sig_bg,
+            gyro_scale=sg,
+            gyro_scale_sigma=sig_sg,
+            accel_bias_m_s2=ba,
             q_nb=tuple(self.q_nb),
             pos_n_m=tuple(self.r_n),
             vel_n_m_s=tuple(self.v_n),
             motion=ms.state if ms is not None else "high_dynamics",
             active=active,
-            published=tuple(self._published),
-            published_bias_rad_s=tuple(self._published_bias),
+            published=published,
+            published_bias_rad_s=published_bias,
             mag_calibrated=self.mag_ready,
-            mag_hard_iron_uT=tuple(self.hard_iron.tolist()) if self.mag_ready else None,
+            mag_hard_iron_uT=hard_iron,
             stride_period_s=ms.stride_period_s if ms is not None else 0.0,
             records=records,
         )
@@ -604,13 +614,14 @@ class Calibrator:
                     np.array(((F0, F1, F2), (F3, F4, F5), (F6, F7, F8))), np.array((fn0, fn1, fn2)), yaw)
         return ep, mag_sample, q_at_mag
 
-    def _mechanize_compiled(self, blk: np.ndarray, epoch: bool = True):
+    def _mechanize_compiled(self, blk: np.ndarray, epoch: bool = True, motion_rows: np.ndarray | None = None):
         """``_mechanize`` in C (estimator/_core.py): the same floating-point operations, bit for bit.
         The epoch's integrals are also added into the filter epoch's in C (``Workspace.acc``);
-        ``epoch=False`` returns None in place of this epoch's ``_Epoch`` (``_process_epoch`` needs none)."""
+        ``epoch=False`` returns None in place of this epoch's ``_Epoch`` (``_process_epoch`` needs none);
+        ``motion_rows`` (``MotionDetector.reserve``) get the motion detector's rows of ``blk``."""
         (self.q_nb, self.v_n, self.r_n, self._last_t, mag_row, q_at_mag,
          gaps) = self._ws.epoch(blk, self.bg, self.sg, self.ba, self.sa, self.q_nb, self.v_n, self.r_n,
-                                self._last_t, self._v_sum, self._v_sq)
+                                self._last_t, self._v_sum, self._v_sq, motion_rows)
         for dt in gaps:  # P is not read in the loop, so the gaps can be applied after it, in order
             self.n_gaps += 1
             self._gap(dt)
@@ -625,7 +636,7 @@ class Calibrator:
 
     def _gap(self, dt: float) -> None:
         """A gap in the data: the motion during it is unknown, so inflate attitude and velocity."""
-        self._sigma_out = None
+        self._slow_out = None
         P = self.kf.P
         idx = np.arange(SL.att.start, SL.att.stop)
         P[idx, idx] += (0.5 * dt) ** 2  # up to ~30 deg/s of unseen rotation
@@ -641,7 +652,7 @@ class Calibrator:
         if T <= 0:
             return
         Phi = self._Phi
-        Fn = skew(ep.fn)  # integral of [f_n x]
+        Fn = skew(ep.fn.tolist())  # integral of [f_n x] (from plain floats: faster, the same array)
         s_head = math.sqrt(max(float(self.kf.P[SL.att.start + 2, SL.att.start + 2]), 0.0))
         decouple = not cfg.heading_accel_coupling and s_head > cfg.heading_coupling_min_sigma_deg * DEG
         if decouple:

@@ -398,9 +398,12 @@ void gc_standardize(const double *b, int n, int ch, double *out)
  * gc_mechanize, then what Calibrator._process_epoch does with its result on the Python core:
  * acc (32: C[9] W[9] F[9] fn[3] T yaw, the filter epoch's integrals) = this epoch's when first != 0,
  * else acc += this epoch's (element by element, as numpy's acc.C += ep.C ...); the window velocity
- * statistics v_sum (3) += v_end, v_sq (3) += v_end * v_end. Returns the number of gaps. */
+ * statistics v_sum (3) += v_end, v_sq (3) += v_end * v_end; and MotionDetector.push of the raw
+ * samples when mrows is not NULL: its newest mk rows (every row, also those the mechanization skips)
+ * into mrows (mk x 4: |f|, gyro xyz), |f| = sqrt((ax^2 + az^2) + ay^2), the order in which numpy's
+ * einsum "ij,ij->i" sums 3 columns. Returns the number of gaps. */
 int gc_epoch(const double *blk, int n, const double *par, double *st, double *out, double *gaps,
-             double *acc, int first, double *v_sum, double *v_sq)
+             double *acc, int first, double *v_sum, double *v_sq, double *mrows, int mk)
 {
     int n_gaps = gc_mechanize(blk, n, par, st, out, gaps);
     if (first)
@@ -414,6 +417,15 @@ int gc_epoch(const double *blk, int n, const double *par, double *st, double *ou
         v_sum[i] += v;
         v_sq[i] += v * v;
     }
+    if (mrows)
+        for (int r = 0; r < mk; r++) {
+            const double *row = blk + 10 * (n - mk + r);
+            double *m = mrows + 4 * r;
+            m[0] = sqrt((row[4] * row[4] + row[6] * row[6]) + row[5] * row[5]);
+            m[1] = row[1];
+            m[2] = row[2];
+            m[3] = row[3];
+        }
     return n_gaps;
 }
 
@@ -515,4 +527,43 @@ void gc_short_stats(const double *b, int ns, int ch, double *out)
         double q = v[j] / (double)ns - m[j] * m[j];
         v[j] = (q >= 0.0 || q != q) ? q : 0.0;
     }
+}
+
+/* ------------------------------------------------------------------ motion detector stride lag
+ * MotionDetector._periodicity after the FFT. ac (n) = the ch autocorrelations ac_ch (ch rows, `stride`
+ * doubles apart; the first n of each) summed row by row (numpy's sum down axis 0: the first row, then
+ * + each next), then divided by (ac[0] + 1e-12). Returns the stride lag in [lo, hi): the first local
+ * maximum of ac[lo:hi] within 0.85 of its maximum, else the (first) maximum; numpy's max and argmax,
+ * NaN included (the first NaN is both). hi - lo >= 3. */
+int gc_stride_lag(const double *ac_ch, int ch, long stride, int n, int lo, int hi, double *ac)
+{
+    for (int j = 0; j < n; j++) {
+        double s = ac_ch[j];
+        for (int c = 1; c < ch; c++)
+            s += ac_ch[c * stride + j];
+        ac[j] = s;
+    }
+    double d = ac[0] + 1e-12;
+    for (int j = 0; j < n; j++)
+        ac[j] = ac[j] / d;
+    const double *seg = ac + lo;
+    int m = hi - lo, kmax = 0;
+    double best = seg[0];
+    if (best == best)
+        for (int i = 1; i < m; i++) {
+            double v = seg[i];
+            if (v != v) {
+                best = v;
+                kmax = i;
+                break;
+            }
+            if (v > best) {
+                best = v;
+                kmax = i;
+            }
+        }
+    for (int i = 1; i < m - 1; i++)
+        if (seg[i] >= seg[i - 1] && seg[i] >= seg[i + 1] && seg[i] >= 0.85 * best)
+            return i + lo;
+    return kmax + lo;
 }
