@@ -61,6 +61,9 @@ class MotionDetector:
         self.g = gravity_m_s2
         self.n = max(32, int(round(window_s * rate_hz)))
         self.n_short = max(8, int(round(short_s * rate_hz)))
+        # the autocorrelation's FFT length: at least 2n - 1 (no wrap-around), a power of two (2n itself
+        # is 8 x 127 at 100 Hz and 4 x 5 x 101 at 200 Hz: 3-4x slower)
+        self._nfft = 1 << (2 * self.n - 1).bit_length()
         # the window (|f|, gx, gy, gz; the newest row last) is the view _store[_end - n:_end] of a
         # longer buffer that new rows are appended to: no shift of the whole window every epoch, the
         # last n rows are moved to the front only when the buffer is full (the same values)
@@ -120,15 +123,16 @@ class MotionDetector:
             # the same operations (standardisation in C in numpy's order, numpy's own FFT kernels on the
             # contiguous transposed window, without np.fft's per-call checks, the lag search in C), the same bits
             xt = _core.standardize(self.buf)
-            spec = _pfu.rfft_n_even(xt, 1, out=np.empty((4, n + 1), complex))  # 2n points: even
-            ac_ch = _pfu.irfft((spec * spec.conj()).real, np.reciprocal(float(2 * n)), out=np.empty((4, 2 * n)))
+            L = self._nfft
+            spec = _pfu.rfft_n_even(xt, 1, out=np.empty((4, L // 2 + 1), complex))  # L points: even
+            ac_ch = _pfu.irfft((spec * spec.conj()).real, np.reciprocal(float(L)), out=np.empty((4, L)))
             ac_f = ac_ch[0, :n]  # |f| alone
             ac, k = _core.stride_lag(ac_ch, n, lo, hi)
         else:
             x = self.buf - self.buf.mean(axis=0)
             # normalise each channel so gyro and accel contribute alike
             x = x / (x.std(axis=0) + 1e-9)
-            spec = np.fft.rfft(x, n=2 * n, axis=0)
+            spec = np.fft.rfft(x, n=self._nfft, axis=0)
             ac_ch = np.fft.irfft((spec * spec.conj()).real, axis=0)[:n]
             ac_f = ac_ch[:, 0]
             ac = ac_ch.sum(axis=1)
