@@ -45,7 +45,7 @@ def hard_sim_section(quick: bool = False) -> None:
     md(f"**Hard simulator** ({len(CONTEXTS)} contexts x seeds {seeds[0]}-{seeds[-1]}, {DURATION_S:.0f} s walks, "
        "`Realism.hard()`: a swaying standing start (never lying still), gait randomness, heel strikes, pauses, "
        "turns, gyro scale 1-3 % plus cross-axis, accelerometer errors, magnetic disturbances like the Tyrex Dist "
-       "walks on every walk; +3/-3/+3 deg/s injected; scored until the final rest). Convergence = time after which "
+       "walks on every walk, a magnetometer 20-40 ms late; +3/-3/+3 deg/s injected; scored until the final rest). Convergence = time after which "
        "|error| stays < 0.2 deg/s ('-': not by the end); coverage = share of epochs after 20 s with |error| <= "
        "3 sigma on all axes.")
     md()

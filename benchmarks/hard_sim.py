@@ -1,7 +1,7 @@
 """The hard simulator table of ``make bench``: 5 contexts x seeds 1-6 with every realism switch on
 (``Realism.hard()``: no lying-still start, sway, gait randomness, heel strikes, pauses, turns, gyro
-scale 1-3 % plus cross-axis, accelerometer errors, magnetic disturbances), with and without the
-magnetometer. Alone: ``python -m benchmarks.hard_sim``.
+scale 1-3 % plus cross-axis, accelerometer errors, magnetic disturbances, a magnetometer 20-40 ms late),
+with and without the magnetometer. Alone: ``python -m benchmarks.hard_sim``.
 
 Per walk: +3/-3/+3 deg/s injected, 150 s, scored until the final 10 s rest (the bias is learnt while
 walking). Convergence = time after which |error| stays < 0.2 deg/s (NaN: never); RMS after it;
