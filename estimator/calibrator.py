@@ -91,6 +91,16 @@ class CalibratorConfig:
     v_walk_rw_m_s_sqrt_s: float = 0.15       # walking speed changes
     v_walk_restart_sigma_m_s: float = 1.5    # v_walk sigma when moving starts after a still period
     v_walk_turn_gain: float = 1.0            # extra v_walk noise from the turn-rate uncertainty
+    # v_walk turns with the device's yaw rate, which carries the vertical-axis bias error: while that
+    # bias is uncertain, a straight walk reads as a slow turn, the stride constraint drags the INS
+    # velocity after v_walk through the tilt, and the vertical-axis sigma shrinks without the error
+    # (simulated straight walk, no magnetometer: 2.9 deg/s off at sigma 0.85). Rates within k sigma of
+    # that bias are not taken as a turn (its sigma along the down axis in the body): there 2.2 deg/s
+    # off at sigma 1.0. Measured with k = 1 / 2: hard sim (seeds 1-12) false publishes 0.22 -> 0.09 /
+    # 0.09 %, lowest coverage 0.38 -> 0.50 / 0.72 (seeds 1-6); Tyrex worst RMS 0.310 -> 0.280 / 0.286,
+    # the rest unchanged. k = 3 breaks one ear walk (the head turns without the walker): 1.4 % false
+    # publishes on seeds 1-6
+    v_walk_turn_deadband_k: float = 2.0
     turn_rate_tau_s: float = 1.0             # averaging of the device's yaw rate (~ one stride)
     hard_iron_rw_uT_sqrt_s: float = 0.01
     field_rw_uT_sqrt_s: float = 0.02
@@ -695,10 +705,22 @@ class Calibrator:
         self.kf.P = 0.5 * (P + P.T)
 
     def _turn_walk(self, T: float):
-        """v_walk turns with the walker: v <- Rz(yaw_rate T) v (applied here); the turn-rate error
-        feeds its noise. Returns (cos, sin, Rz, the v_walk noise variance over T)."""
+        """v_walk turns with the walker: v <- Rz(yaw_rate T) v (applied here), the yaw rate less
+        ``v_walk_turn_deadband_k`` sigma of the vertical-axis bias; the turn-rate error feeds its noise.
+        Returns (cos, sin, Rz, the v_walk noise variance over T)."""
         cfg = self.cfg
-        ang = self._yaw_rate_ema * T
+        rate = self._yaw_rate_ema
+        if cfg.v_walk_turn_deadband_k > 0.0:
+            # the yaw rate carries the vertical-axis bias error: below k sigma of it, no turn is known
+            w, x, y, z = self.q_nb  # the down axis in the body: C_nb's last row
+            d0, d1, d2 = 2.0 * (x * z - w * y), 2.0 * (y * z + w * x), 1.0 - 2.0 * (x * x + y * y)
+            i = SL.gyro_bias.start
+            (p00, p01, p02), (p10, p11, p12), (p20, p21, p22) = self.kf.P[i:i + 3, i:i + 3].tolist()
+            var = (d0 * (p00 * d0 + p01 * d1 + p02 * d2) + d1 * (p10 * d0 + p11 * d1 + p12 * d2)
+                   + d2 * (p20 * d0 + p21 * d1 + p22 * d2))
+            s_v = math.sqrt(max(var, 0.0))
+            rate = math.copysign(max(0.0, abs(rate) - cfg.v_walk_turn_deadband_k * s_v), rate)
+        ang = rate * T
         c, s_ = math.cos(ang), math.sin(ang)
         Rz = np.array([[c, -s_, 0.0], [s_, c, 0.0], [0.0, 0.0, 1.0]])
         self.v_walk = Rz @ self.v_walk
