@@ -92,8 +92,9 @@ class CalibratorConfig:
     v_walk_restart_sigma_m_s: float = 1.5    # v_walk sigma when moving starts after a still period
     v_walk_turn_gain: float = 1.0            # extra v_walk noise from the turn-rate uncertainty
     # v_walk turns with the device's yaw rate, which carries the vertical-axis bias error: while that
-    # bias is uncertain, a straight walk reads as a slow turn, the stride constraint drags the INS
-    # velocity after v_walk through the tilt, and the vertical-axis sigma shrinks without the error
+    # bias is uncertain, a straight walk reads as a slow turn (stride innovations 5-8 cm sideways
+    # at 3 deg/s), the stride constraint drags the INS velocity after v_walk (our reading), and the
+    # vertical-axis sigma shrinks without the error
     # (simulated straight walk, no magnetometer: 2.9 deg/s off at sigma 0.85). Rates within k sigma of
     # that bias are not taken as a turn (its sigma along the down axis in the body): there 2.2 deg/s
     # off at sigma 1.0. Measured with k = 1 / 2: hard sim (seeds 1-12) false publishes 0.22 -> 0.09 /
