@@ -713,7 +713,9 @@ class Calibrator:
         rate = self._yaw_rate_ema
         if cfg.v_walk_turn_deadband_k > 0.0:
             # the yaw rate carries the vertical-axis bias error: below k sigma of it, no turn is known
-            w, x, y, z = self.q_nb  # the down axis in the body: C_nb's last row
+            # plain floats, quat_to_dcm's last row (the down axis in the body) and d^T P d written out:
+            # 2.6 us against 8.5 us for quat_to_dcm and numpy's quadratic form, once per filter epoch
+            w, x, y, z = self.q_nb
             d0, d1, d2 = 2.0 * (x * z - w * y), 2.0 * (y * z + w * x), 1.0 - 2.0 * (x * x + y * y)
             i = SL.gyro_bias.start
             (p00, p01, p02), (p10, p11, p12), (p20, p21, p22) = self.kf.P[i:i + 3, i:i + 3].tolist()

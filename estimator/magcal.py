@@ -148,14 +148,13 @@ class HardIronCollector:
             cov = cov + s2 * np.outer(dh_dBd, dh_dBd)
             down_sigma, cov_hd = self.field_down_prior_sigma, s2 * dh_dBd
         Pp = np.eye(3) - np.outer(d_mean, d_mean)
-        h_sigma = float(np.sqrt(np.max(np.linalg.eigvalsh(Pp @ cov @ Pp))))
         # the least-squares covariance treats the pairs as independent; the block jackknife shows
         # how much the fit leans on any one stretch of the walk (horizontal part: the vertical one
         # is the prior's or the tilt's, and a heading-only filter cannot refine it)
         cov_jk = self._jackknife_cov(m, d, t, keep, fixed_down)
         if cov_jk is not None:
             cov = cov + Pp @ cov_jk @ Pp
-            h_sigma = float(np.sqrt(np.max(np.linalg.eigvalsh(Pp @ cov @ Pp))))
+        h_sigma = float(np.sqrt(np.max(np.linalg.eigvalsh(Pp @ cov @ Pp))))
         lo, hi = self.field_range
         if rms > self.max_residual or h_sigma > self.max_h_sigma or not (lo <= B_mean <= hi):
             self.last_reason = (f"residual {rms:.1f} uT (max {self.max_residual:g}), horizontal sigma "
