@@ -160,7 +160,14 @@ class CalibratorConfig:
     publish_stable_s: float = 20.0
     publish_stable_k: float = 1.0
     publish_nis_max: float = 3.0
-    scale_learning_bias_sigma_dps: float = 0.3  # scale factors learnt once every bias sigma is below
+    # scale factors learnt once every bias sigma is below this. Considered longer, a scale error of a
+    # fast-turning axis (a swinging arm: 100 deg/s RMS) stays in the attitude and the constraints pull
+    # the bias after it. Measured 0.3 -> 0.7 deg/s: Tyrex worst RMS 0.286 -> 0.241 (Thibaud Swinging z
+    # 0.286 -> 0.205), 57 -> 58 walk-axes within 0.10 + 2 unc, 77 -> 78 % published; hard sim seeds
+    # 1-12 the same within noise (coverage >= 0.95 on 50 -> 51 of 60, false publishes 0.06 / 0.11 %,
+    # unchanged), its lowest coverage 0.72 -> 0.79 (seeds 1-6) and 0.62 -> 0.40 (seeds 7-12, one
+    # pocket walk that fails both ways); 0.5 / 1.0 / always: Tyrex worst 0.234 / 0.245 / 0.255
+    scale_learning_bias_sigma_dps: float = 0.7
     # saved calibration used as prior (rad/s), optional
     prior_gyro_bias_rad_s: tuple[float, float, float] | None = None
     prior_gyro_bias_sigma_rad_s: tuple[float, float, float] | None = None
