@@ -153,6 +153,9 @@ class Workspace:
         self.out = np.empty(40)
         self.gaps = np.empty(256)
         self.acc = np.zeros(32)
+        self.ep = np.empty((8, 13))  # gc_epochs' per-epoch results
+        self.ctl = np.zeros(2, dtype=np.intc)
+        self.mag = np.empty(5)
         self.first = True  # the next epoch starts a filter epoch: acc = its integrals
         self.lay = np.array(lay, dtype=np.intc)
         self.prm = np.zeros(34)
@@ -169,33 +172,35 @@ class Workspace:
         self._ffi, self._lib = load()
         fb = self._ffi.from_buffer
         self._p = {k: fb("double[]", getattr(self, k)) for k in
-                   ("par", "st", "out", "gaps", "acc", "prm", "Qrate", "Phi", "Q", "work")}
+                   ("par", "st", "out", "gaps", "acc", "ep", "mag", "prm", "Qrate", "Phi", "Q", "work")}
+        self._p["ctl"] = fb("int[]", self.ctl)
         self._p["lay"] = fb("int[]", self.lay)
         self._p["idx"] = fb("int[]", self.idx)
         self._p["cnt"] = fb("int[]", self.cnt)
-        self._v = (None, None, None, None)  # (v_sum, v_sq, their pointers): rebound arrays get new ones
         acc = self.acc
         # the filter epoch's integrals C, C diag(omega), C diag(f) (3x3) and f_n (3,), views of acc
         self.acc_views = (acc[0:9].reshape(3, 3), acc[9:18].reshape(3, 3), acc[18:27].reshape(3, 3), acc[27:30])
 
     def __getstate__(self):
-        return {k: v for k, v in self.__dict__.items() if k not in ("_ffi", "_lib", "_p", "_v", "acc_views")}
+        return {k: v for k, v in self.__dict__.items() if k not in ("_ffi", "_lib", "_p", "acc_views")}
 
     def __setstate__(self, state) -> None:
         self.__dict__.update(state)
         self._pointers()
 
     def epoch(self, blk: np.ndarray, bg, sg, ba, sa, q_nb, v_n, r_n, last_t: float, v_sum: np.ndarray,
-              v_sq: np.ndarray, motion_rows: np.ndarray | None = None):
+              v_sq: np.ndarray):
         """``mechanize`` over one output epoch, the integrals added into ``acc`` and the velocity
-        statistics into ``v_sum``, ``v_sq`` (float64 (3,) arrays, in place); with ``motion_rows`` (the
-        view ``MotionDetector.reserve`` returns) also ``MotionDetector.push`` of the raw samples.
+        statistics into ``v_sum``, ``v_sq`` (float64 (3,) arrays, in place).
 
         Returns (q_nb, v_n, r_n, last_t, mag_row, q_at_mag, gaps)."""
         blk = np.ascontiguousarray(blk, dtype=float)
         n = blk.shape[0]
         if blk.ndim != 2 or blk.shape[1] != 10:
             raise ValueError("epoch: blk must be (n, 10)")
+        for a in (v_sum, v_sq):
+            if a.dtype != np.float64 or a.shape != (3,) or not a.flags.c_contiguous:
+                raise ValueError("epoch: v_sum and v_sq must be contiguous float64 (3,) arrays")
         if n > self.gaps.shape[0]:
             self.gaps = np.empty(n)
             self._p["gaps"] = self._ffi.from_buffer("double[]", self.gaps)
@@ -205,25 +210,11 @@ class Workspace:
         par[6:9] = ba
         par[9:12] = sa
         self.st[:] = (*q_nb, *v_n, *r_n, last_t)
-        vs = self._v
-        if v_sum is not vs[0] or v_sq is not vs[1]:
-            for a in (v_sum, v_sq):
-                if a.dtype != np.float64 or a.shape != (3,) or not a.flags.c_contiguous:
-                    raise ValueError("epoch: v_sum and v_sq must be contiguous float64 (3,) arrays")
-            self._v = vs = (v_sum, v_sq, self._ffi.from_buffer("double[]", v_sum),
-                            self._ffi.from_buffer("double[]", v_sq))
         p = self._p
         fb = self._ffi.from_buffer
-        if motion_rows is None:
-            mrows, mk = self._ffi.NULL, 0
-        else:
-            mk = motion_rows.shape[0]
-            if motion_rows.dtype != np.float64 or motion_rows.shape != (mk, 4) or mk > n or \
-                    not motion_rows.flags.c_contiguous:
-                raise ValueError("epoch: motion_rows must be a contiguous float64 (k <= n, 4) array")
-            mrows = fb("double[]", motion_rows)
         n_gaps = self._lib.gc_epoch(fb("double[]", blk), n, p["par"], p["st"], p["out"], p["gaps"], p["acc"],
-                                    1 if self.first else 0, vs[2], vs[3], mrows, mk)
+                                    1 if self.first else 0, fb("double[]", v_sum), fb("double[]", v_sq),
+                                    self._ffi.NULL, 0)
         self.first = False
         s = self.st.tolist()
         o = self.out[35:40].tolist()
@@ -231,6 +222,60 @@ class Workspace:
         return ((s[0], s[1], s[2], s[3]), s[4:7], s[7:10], s[10], mag_row,
                 (o[1], o[2], o[3], o[4]) if mag_row >= 0 else None,
                 self.gaps[:n_gaps].tolist() if n_gaps else ())
+
+    def epochs(self, data: np.ndarray, i: int, final: bool, max_ep: int, cut: np.ndarray, bg, sg, ba, sa, q_nb, v_n,
+               r_n, last_t: float, v_sum: np.ndarray, v_sq: np.ndarray, store: np.ndarray, end: int, win: int):
+        """``Calibrator._drain``'s loop from row ``i`` of ``data`` over at most ``max_ep`` output epochs:
+        each cut by its rule (``cut``: the float64 (3,) array t_epoch_end, half a sample period, epoch_s;
+        its first element updated in place), then ``epoch`` on it with ``MotionDetector.reserve``'s
+        rows in the detector's ``store`` (its end ``end``, window length ``win``).
+
+        Returns (epochs, end, mag): epochs a list with per epoch (its end row, its gaps' dt (a list),
+        q_nb (tuple), v_n, r_n (lists), last_t); end the store's new end; mag (row of data, q_at_mag)
+        of the last magnetometer reading, or None."""
+        n = data.shape[0]
+        if data.dtype != np.float64 or data.ndim != 2 or data.shape[1] != 10 or not data.flags.c_contiguous:
+            raise ValueError("epochs: data must be a contiguous float64 (n, 10) array")
+        if store.dtype != np.float64 or store.shape[1:] != (4,) or not store.flags.c_contiguous:
+            raise ValueError("epochs: store must be a contiguous float64 (rows, 4) array")
+        for a in (cut, v_sum, v_sq):
+            if a.dtype != np.float64 or a.shape != (3,) or not a.flags.c_contiguous:
+                raise ValueError("epochs: cut, v_sum and v_sq must be contiguous float64 (3,) arrays")
+        if not (0 <= i < n and max_ep >= 1 and 0 < win <= store.shape[0] and 0 <= end <= store.shape[0]):
+            raise ValueError("epochs: 0 <= i < n, max_ep >= 1, win > 0 and 0 <= end <= rows required")
+        if n > self.gaps.shape[0]:  # room for a gap at every row
+            self.gaps = np.empty(n)
+            self._p["gaps"] = self._ffi.from_buffer("double[]", self.gaps)
+        if max_ep > self.ep.shape[0]:
+            self.ep = np.empty((max_ep, 13))
+            self._p["ep"] = self._ffi.from_buffer("double[]", self.ep)
+        par = self.par
+        par[0:3] = bg
+        par[3:6] = sg
+        par[6:9] = ba
+        par[9:12] = sa
+        self.st[:] = (*q_nb, *v_n, *r_n, last_t)
+        ctl = self.ctl
+        ctl[0] = 1 if self.first else 0
+        ctl[1] = end
+        self.mag[0] = -1.0
+        p = self._p
+        fb = self._ffi.from_buffer
+        k = self._lib.gc_epochs(fb("double[]", data), n, i, 1 if final else 0, max_ep, fb("double[]", cut), p["par"],
+                                p["st"], p["out"], p["gaps"], p["acc"], p["ctl"], fb("double[]", v_sum),
+                                fb("double[]", v_sq), fb("double[]", store), store.shape[0], win, p["ep"], p["mag"])
+        if k:
+            self.first = False
+        epochs = []
+        g = 0
+        gaps = self.gaps
+        for r in self.ep[:k].tolist():
+            ng = int(r[1])
+            epochs.append((int(r[0]), gaps[g:g + ng].tolist() if ng else (), (r[2], r[3], r[4], r[5]), r[6:9],
+                           r[9:12], r[12]))
+            g += ng
+        m = self.mag.tolist()
+        return epochs, int(ctl[1]), (int(m[0]), (m[1], m[2], m[3], m[4])) if m[0] >= 0.0 else None
 
     def propagate_epoch(self, P: np.ndarray, decouple: bool, scale_g: bool, scale_a: bool, decay_bg: float,
                         decay_ba: float, decay_s: float, rz_c: float, rz_s: float, qvw: float, mag_ready: bool,

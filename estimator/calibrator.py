@@ -253,6 +253,11 @@ class Calibrator:
             self._initialize(data)
         i = 0
         n = data.shape[0]
+        if self._compiled:
+            i = self._drain_compiled(data, final, out)
+            if i < n:
+                self._pending, self._pending_n = [data[i:]], n - i
+            return out
         t = data[:, 0].tolist()  # plain floats (numpy scalars cost ~10x per comparison)
         # An epoch closes with the sample that reaches its end to within half a sample period: that
         # sample belongs to it, so the epoch is out as soon as that sample is in, without waiting
@@ -363,42 +368,78 @@ class Calibrator:
 
     # ------------------------------------------------------------------ one epoch
     def _process_epoch(self, blk: np.ndarray) -> CalibrationState:
+        """One output epoch on the Python core (the compiled one: ``_drain_compiled``)."""
         cfg = self.cfg
         self.n_epochs += 1
         self.epoch_counter += 1
-        records: list[UpdateRecord] = []
-        active: list[str] = []
         # the motion detector gets the raw rates: it uses only their spread (and mean-removed
         # periodicity), which a constant bias does not change; removing the current estimate would put a
         # step into its window each time an update moves the estimate, and a device lying still would
         # look moved
-        if self._compiled:  # in C: the integrals summed into the filter epoch's, the rows into the motion window
-            ep, mag_sample, q_at_mag = self._mechanize_compiled(blk, False, self.motion.reserve(blk.shape[0]))
-        else:
-            ep, mag_sample, q_at_mag = self._mechanize(blk)
-            self.motion.push(blk[:, 4:7], blk[:, 1:4])
+        ep, mag_sample, q_at_mag = self._mechanize(blk)
+        self.motion.push(blk[:, 4:7], blk[:, 1:4])
         t_end = self._last_t
         if mag_sample is not None:
             self._pending_mag = (mag_sample, q_at_mag)
-        if ep is not None:  # the Python core: the filter epoch's integrals
-            acc = self._ep_acc
-            if acc is None:
-                self._ep_acc = acc = ep
-            else:
-                acc.dt += ep.dt; acc.C += ep.C; acc.Cw += ep.Cw; acc.Cf += ep.Cf; acc.fn += ep.fn
-                acc.yaw_rad += ep.yaw_rad
+        acc = self._ep_acc  # the filter epoch's integrals
+        if acc is None:
+            self._ep_acc = acc = ep
+        else:
+            acc.dt += ep.dt; acc.C += ep.C; acc.Cw += ep.Cw; acc.Cf += ep.Cf; acc.fn += ep.fn
+            acc.yaw_rad += ep.yaw_rad
         if self.epoch_counter % cfg.filter_every != 0:
             return self._state_out(t_end, self._last_motion, (), ())
-        if self._compiled:
-            ws = self._ws
-            ep = _Epoch(float(ws.acc[30]), *ws.acc_views, float(ws.acc[31]))  # views: valid in this epoch
-            ws.first = True
-        else:
-            ep = self._ep_acc
-            self._ep_acc = None
-        if self._pending_mag is not None:
-            mag_sample, q_at_mag = self._pending_mag
-            self._pending_mag = None
+        self._ep_acc = None
+        return self._filter_epoch(blk, t_end, acc)
+
+    def _drain_compiled(self, data: np.ndarray, final: bool, out: list) -> int:
+        """``_drain``'s loop with ``_process_epoch``'s mechanization on the compiled core: the epoch
+        cutting, the mechanization, the filter epoch's integrals and the motion window's rows of every
+        output epoch up to the next filter epoch in one C call (``Workspace.epochs``), so the Python
+        runs per output epoch only its bookkeeping and state (one call per epoch: 96k samples/s on the
+        100 Hz walk of make bench before). Appends the states to ``out``; returns the first row not used."""
+        cfg, ws, motion = self.cfg, self._ws, self.motion
+        fe = cfg.filter_every
+        data = np.ascontiguousarray(data, dtype=float)
+        cut = self._cut
+        cut[0] = self._t_epoch_end
+        i, n = 0, data.shape[0]
+        while i < n:
+            epochs, end, mag = ws.epochs(data, i, final, fe - self.epoch_counter % fe, cut, self.bg, self.sg, self.ba,
+                                         self.sa, self.q_nb, self.v_n, self.r_n, self._last_t, self._v_sum,
+                                         self._v_sq, motion._store, motion._end, motion.n)
+            if not epochs:
+                break
+            motion.wrote(epochs[-1][0] - i, end)
+            if mag is not None:
+                self._pending_mag = (data[mag[0], 7:10].copy(), mag[1])
+            for j, gaps, q, v, r, last_t in epochs:
+                self.n_epochs += 1
+                self.epoch_counter += 1
+                for dt in gaps:  # P is not read by the mechanization: its gaps can be applied after it
+                    self.n_gaps += 1
+                    self._gap(dt)
+                self.n_samples += j - i
+                self._v_n += 1
+                self.q_nb, self.v_n, self.r_n, self._last_t = q, v, r, last_t
+                if self.epoch_counter % fe != 0:
+                    out.append(self._state_out(last_t, self._last_motion, (), ()))
+                else:  # the last of epochs
+                    ep = _Epoch(float(ws.acc[30]), *ws.acc_views, float(ws.acc[31]))  # views: valid in this epoch
+                    ws.first = True
+                    out.append(self._filter_epoch(data[i:j], last_t, ep))
+                i = j
+        self._t_epoch_end = float(cut[0])
+        return i
+
+    def _filter_epoch(self, blk: np.ndarray, t_end: float, ep: _Epoch) -> CalibrationState:
+        """The filter epoch ending with the output epoch ``blk`` (mechanized): propagation over ``ep``
+        (the filter epoch's integrals), motion detection, constraints, evaluation."""
+        cfg = self.cfg
+        records: list[UpdateRecord] = []
+        active: list[str] = []
+        mag_sample, q_at_mag = self._pending_mag or (None, None)
+        self._pending_mag = None
         self._propagate(ep)
         ms = self.motion.evaluate()
         self._last_motion = ms
@@ -625,22 +666,18 @@ class Calibrator:
                     np.array(((F0, F1, F2), (F3, F4, F5), (F6, F7, F8))), np.array((fn0, fn1, fn2)), yaw)
         return ep, mag_sample, q_at_mag
 
-    def _mechanize_compiled(self, blk: np.ndarray, epoch: bool = True, motion_rows: np.ndarray | None = None):
+    def _mechanize_compiled(self, blk: np.ndarray):
         """``_mechanize`` in C (estimator/_core.py): the same floating-point operations, bit for bit.
-        The epoch's integrals are also added into the filter epoch's in C (``Workspace.acc``);
-        ``epoch=False`` returns None in place of this epoch's ``_Epoch`` (``_process_epoch`` needs none);
-        ``motion_rows`` (``MotionDetector.reserve``) get the motion detector's rows of ``blk``."""
+        The epoch's integrals are also added into the filter epoch's in C (``Workspace.acc``)."""
         (self.q_nb, self.v_n, self.r_n, self._last_t, mag_row, q_at_mag,
          gaps) = self._ws.epoch(blk, self.bg, self.sg, self.ba, self.sa, self.q_nb, self.v_n, self.r_n,
-                                self._last_t, self._v_sum, self._v_sq, motion_rows)
+                                self._last_t, self._v_sum, self._v_sq)
         for dt in gaps:  # P is not read in the loop, so the gaps can be applied after it, in order
             self.n_gaps += 1
             self._gap(dt)
         self.n_samples += blk.shape[0]
         self._v_n += 1
         mag_sample = blk[mag_row, 7:10].copy() if mag_row >= 0 else None
-        if not epoch:
-            return None, mag_sample, q_at_mag
         o = self._ws.out[:32].copy()
         return (_Epoch(float(o[30]), o[0:9].reshape(3, 3), o[9:18].reshape(3, 3), o[18:27].reshape(3, 3), o[27:30],
                        float(o[31])), mag_sample, q_at_mag)
@@ -780,6 +817,7 @@ class Calibrator:
             self._ws = _core.Workspace(N_STATES, lay, q, (*self.w_ie_n.tolist(), self.g, self.nominal_dt,
                                             1.0 if self._gyro_scale_on else 0.0, 1.0 if self._accel_scale_on else 0.0))
             self._Phi = self._ws.Phi  # written by the C: the Phi of the last propagation, as on the Python core
+            self._cut = np.array([0.0, 0.5 * self.nominal_dt, cfg.epoch_s])  # _drain's epoch end, half, epoch_s
 
     # ------------------------------------------------------------------ constraints helpers
     def start_window(self, kind: str, t_s: float) -> None:

@@ -107,6 +107,14 @@ class MotionDetector:
         self._end = end + k
         return st[end:end + k]
 
+    def wrote(self, k: int, end: int) -> None:
+        """The counters of ``reserve`` for k new rows that the compiled calibrator wrote into the store in
+        C with reserve's steps (``_core.Workspace.epochs``), ``end`` the store's new end."""
+        self.count += k
+        self._period_age += k
+        self._new += k
+        self._end = end
+
     @property
     def buf(self) -> np.ndarray:
         """The long window, oldest row first (a view)."""

@@ -269,24 +269,59 @@ def test_stride_lag_is_the_numpy_search():
         assert np.array_equal(ac, ac_ref, equal_nan=True)
 
 
-def test_epoch_writes_the_motion_window_as_push():
-    """Workspace.epoch with MotionDetector.reserve's rows (the compiled calibrator's motion push, in C)
-    leaves the window and counters of MotionDetector.push, bit for bit: chunks shorter than, equal to
-    and longer than the window, rows the mechanization skips (repeated and backwards time stamps)."""
+def test_epochs_cut_mechanize_and_write_the_motion_window_as_the_python_loop():
+    """Workspace.epochs (Calibrator._drain's loop on the compiled core, in C) against the Python: the
+    epochs of _drain's cutting rule (bisect on the whole of t), Workspace.epoch's mechanization of each,
+    and the window and counters of MotionDetector.push, bit for bit: epochs shorter than, as long as and
+    longer than the window, rows the mechanization skips (repeated and backwards time stamps), a gap."""
+    import bisect
+
     from estimator.motion import MotionDetector
 
     rows = _walk_rows(2, n=3000)
     cal = Calibrator(CalibratorConfig(core="compiled"))
     cal._initialize(rows[:30])
+    ref_ws = copy.deepcopy(cal._ws)
+    ws = cal._ws
     ref, det = (MotionDetector(100.0, 9.8, compiled=True) for _ in range(2))
+    data = np.ascontiguousarray(rows[30:])
+    t = data[:, 0].tolist()
+    n = len(t)
+    half = 0.005
+    cut = np.array([t[0] + 0.1, half, 0.1])
+    est = dict(bg=np.array([0.01, -0.02, 0.005]), sg=np.array([0.003, -0.002, 0.001]),
+               ba=np.array([0.05, -0.04, 0.02]), sa=np.array([0.004, 0.0, -0.003]))
+    state = ((1.0, 0.0, 0.0, 0.0), [0.0, 0.0, 0.0], [0.0, 0.0, 0.0], t[0] - 0.01)
+    v_ref, v = (np.zeros(3), np.zeros(3)), (np.zeros(3), np.zeros(3))
     rng = np.random.default_rng(3)
-    i, k = 30, 0
-    while i < rows.shape[0]:
-        step = {5: ref.n, 9: ref.n + 40}.get(k, int(rng.integers(1, 30)))
-        blk = np.ascontiguousarray(rows[i:i + step])
+    i, k, n_gaps = 0, 0, 0
+    while i < n:
+        cut[2] = {5: 2.56, 9: 3.0}.get(k, float(rng.uniform(0.02, 0.3)))  # 256 and 300 rows: the window's n
+        end_t, epoch_s = float(cut[0]), float(cut[2])
+        j = bisect.bisect_left(t, end_t - half)  # _drain's rule
+        if j < n:
+            j = max(j + 1 if t[j] < end_t + half else j, i + 1)
+        else:
+            j = n
+        blk = data[i:j]
         ref.push(blk[:, 4:7], blk[:, 1:4])
-        cal._mechanize_compiled(blk, False, det.reserve(blk.shape[0]))
+        ref_ws.first = True
+        q, vn, rn, last_t, mag_row, q_mag, gaps = ref_ws.epoch(blk, *est.values(), *state, *v_ref)
+        epochs, end, mag = ws.epochs(data, i, True, 1, cut, *est.values(), *state, *v, det._store, det._end, det.n)
+        ws.first = True
+        det.wrote(j - i, end)
+        assert [e[0] for e in epochs] == [j]
+        assert (list(epochs[0][1]), *epochs[0][2:]) == (list(gaps), q, vn, rn, last_t)
+        assert mag == ((i + mag_row, q_mag) if mag_row >= 0 else None)
+        assert np.array_equal(ws.acc, ref_ws.acc) and np.array_equal(v[0], v_ref[0]) and np.array_equal(v[1], v_ref[1])
         assert np.array_equal(det.buf, ref.buf)
         assert (det.count, det._period_age, det._new, det._end) == (ref.count, ref._period_age, ref._new, ref._end)
-        i += step
+        state = (q, vn, rn, last_t)
+        n_gaps += len(gaps)
+        i = j
+        cut_ref = end_t + epoch_s
+        while i < n and t[i] >= cut_ref + epoch_s - half:
+            cut_ref += epoch_s
+        assert cut[0] == cut_ref
         k += 1
+    assert n_gaps == 1 and k > 20

@@ -567,3 +567,78 @@ int gc_stride_lag(const double *ac_ch, int ch, long stride, int n, int lo, int h
             return i + lo;
     return kmax + lo;
 }
+
+/* ------------------------------------------------------------------ the output epochs of one push
+ * Calibrator._drain's loop on the compiled core: from row i0 of blk (n rows of 10, column 0 the time),
+ * cut the output epochs by _drain's rule in its float operations, and run gc_epoch on each with
+ * MotionDetector.reserve's bookkeeping of the motion window's store; at most max_ep epochs (the
+ * calibrator stops at each filter epoch: its updates change the estimates in par).
+ * cut (in/out): t_epoch_end, half (0.5 nominal_dt), epoch_s. The search is bisect.bisect_left's over
+ *   the whole of t (the same steps, also for time stamps out of order).
+ * final: the last rows of the data (an epoch that does not reach its end is cut at row n).
+ * ctl (in/out ints): first (gc_epoch's, 0 after the first epoch), end (the store's MotionDetector._end).
+ * store: the detector's store (store_rows rows of 4), win its window length n.
+ * ep (out, 13 per epoch): the epoch's end row j, its number of gaps, then st after it (q4 v3 r3 last_t).
+ * gaps (out): every epoch's gaps in order (room for n - i0). mag (out): the row of blk of the last
+ *   magnetometer reading and the attitude then (q4); mag[0] is left as it was when none arrived.
+ * out: gc_epoch's (40). Returns the number of epochs. */
+int gc_epochs(const double *blk, int n, int i0, int final, int max_ep, double *cut, const double *par,
+              double *st, double *out, double *gaps, double *acc, int *ctl, double *v_sum, double *v_sq,
+              double *store, int store_rows, int win, double *ep, double *mag)
+{
+    const double half = cut[1], epoch_s = cut[2];
+    double t_end = cut[0];
+    int i = i0, k = 0, n_gaps = 0;
+    while (i < n && k < max_ep) {
+        const double end_t = t_end, x = end_t - half;
+        int lo = 0, hi = n, j;
+        while (lo < hi) {
+            int mid = (lo + hi) / 2;
+            if (blk[10L * mid] < x)
+                lo = mid + 1;
+            else
+                hi = mid;
+        }
+        j = lo;
+        if (j < n) {
+            if (blk[10L * j] < end_t + half)
+                j++;
+            if (j < i + 1)
+                j = i + 1;
+        } else if (!final)
+            break;
+        else
+            j = n;
+        int rows = j - i, mk = rows, e = ctl[1];  /* MotionDetector.reserve(rows) */
+        if (mk >= win) {
+            mk = win;
+            e = 0;
+        } else if (e + mk > store_rows) {
+            for (long q = 0; q < 4L * win; q++)
+                store[q] = store[4L * (e - win) + q];
+            e = win;
+        }
+        ctl[1] = e + mk;
+        int g = gc_epoch(blk + 10L * i, rows, par, st, out, gaps + n_gaps, acc, ctl[0], v_sum, v_sq,
+                         store + 4L * e, mk);
+        ctl[0] = 0;
+        n_gaps += g;
+        if (out[35] >= 0.0) {
+            mag[0] = (double)i + out[35];
+            for (int q = 0; q < 4; q++)
+                mag[1 + q] = out[36 + q];
+        }
+        double *r = ep + 13L * k;
+        r[0] = (double)j;
+        r[1] = (double)g;
+        for (int q = 0; q < 11; q++)
+            r[2 + q] = st[q];
+        i = j;
+        t_end = end_t + epoch_s;
+        while (i < n && blk[10L * i] >= t_end + epoch_s - half)
+            t_end += epoch_s;
+        k++;
+    }
+    cut[0] = t_end;
+    return k;
+}

@@ -14,3 +14,6 @@ void gc_propagate_epoch(const double *P, int n, const double *acc, const int *la
                         int *idx, int *cnt);
 void gc_short_stats(const double *b, int ns, int ch, double *out);
 int gc_stride_lag(const double *ac_ch, int ch, long stride, int n, int lo, int hi, double *ac);
+int gc_epochs(const double *blk, int n, int i0, int final, int max_ep, double *cut, const double *par,
+              double *st, double *out, double *gaps, double *acc, int *ctl, double *v_sum, double *v_sq,
+              double *store, int store_rows, int win, double *ep, double *mag);
