@@ -18,7 +18,8 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["CORES", "load", "available", "mechanize", "propagate", "update", "standardize", "stride_lag"]
+__all__ = ["CORES", "load", "available", "mechanize", "propagate", "update", "Workspace", "UpdateWorkspace",
+           "MotionWorkspace"]
 
 CORES = ("compiled", "python")
 _ffi = None
@@ -123,20 +124,6 @@ def update(P: np.ndarray, H: np.ndarray, R, z, consider: np.ndarray, gate: bool,
                                                limit)
 
 
-def standardize(window: np.ndarray) -> np.ndarray:
-    """``((b - b.mean(0)) / ((b - b.mean(0)).std(0) + 1e-9)).T`` of the (n, ch) window ``b``, contiguous
-    (ch, n): MotionDetector._periodicity's normalisation, the same bits."""
-    if _lib is None:
-        load()
-    b = np.ascontiguousarray(window, dtype=float)
-    n, ch = b.shape
-    if ch > 16:
-        raise ValueError("standardize: at most 16 channels")
-    out = np.empty((ch, n))
-    _lib.gc_standardize(_dptr(b), n, ch, _dptr(out))
-    return out
-
-
 class Workspace:
     """One calibrator's preallocated buffers and their cffi pointers, for the per-epoch calls
     (``epoch``, ``propagate_epoch``): the functions above allocate theirs on every call, which cost
@@ -159,6 +146,7 @@ class Workspace:
         self.first = True  # the next epoch starts a filter epoch: acc = its integrals
         self.lay = np.array(lay, dtype=np.intc)
         self.prm = np.zeros(34)
+        self.prm[0:3] = par_const[0:3]  # w_ie_n
         self.Qrate = np.ascontiguousarray(Qrate, dtype=float).copy()
         self.Phi = np.empty((n_states, n_states))
         self.Q = np.empty(n_states)
@@ -174,6 +162,7 @@ class Workspace:
         self._p = {k: fb("double[]", getattr(self, k)) for k in
                    ("par", "st", "out", "gaps", "acc", "ep", "mag", "prm", "Qrate", "Phi", "Q", "work")}
         self._p["ctl"] = fb("int[]", self.ctl)
+        self._bound = (None,) * 10  # epochs' arrays (data, cut, v_sum, v_sq, store), each with its pointer
         self._p["lay"] = fb("int[]", self.lay)
         self._p["idx"] = fb("int[]", self.idx)
         self._p["cnt"] = fb("int[]", self.cnt)
@@ -182,7 +171,7 @@ class Workspace:
         self.acc_views = (acc[0:9].reshape(3, 3), acc[9:18].reshape(3, 3), acc[18:27].reshape(3, 3), acc[27:30])
 
     def __getstate__(self):
-        return {k: v for k, v in self.__dict__.items() if k not in ("_ffi", "_lib", "_p", "acc_views")}
+        return {k: v for k, v in self.__dict__.items() if k not in ("_ffi", "_lib", "_p", "_bound", "acc_views")}
 
     def __setstate__(self, state) -> None:
         self.__dict__.update(state)
@@ -234,18 +223,25 @@ class Workspace:
         q_nb (tuple), v_n, r_n (lists), last_t); end the store's new end; mag (row of data, q_at_mag)
         of the last magnetometer reading, or None."""
         n = data.shape[0]
-        if data.dtype != np.float64 or data.ndim != 2 or data.shape[1] != 10 or not data.flags.c_contiguous:
-            raise ValueError("epochs: data must be a contiguous float64 (n, 10) array")
-        if store.dtype != np.float64 or store.shape[1:] != (4,) or not store.flags.c_contiguous:
-            raise ValueError("epochs: store must be a contiguous float64 (rows, 4) array")
-        for a in (cut, v_sum, v_sq):
-            if a.dtype != np.float64 or a.shape != (3,) or not a.flags.c_contiguous:
-                raise ValueError("epochs: cut, v_sum and v_sq must be contiguous float64 (3,) arrays")
+        b = self._bound
+        if data is not b[0]:  # a new push's data: the next calls (one per filter epoch) pass the same array
+            if data.dtype != np.float64 or data.ndim != 2 or data.shape[1] != 10 or not data.flags.c_contiguous:
+                raise ValueError("epochs: data must be a contiguous float64 (n, 10) array")
+            if n > self.gaps.shape[0]:  # room for a gap at every row
+                self.gaps = np.empty(n)
+                self._p["gaps"] = self._ffi.from_buffer("double[]", self.gaps)
+            self._bound = b = (data, self._ffi.from_buffer("double[]", data), *b[2:])
+        if cut is not b[2] or v_sum is not b[4] or v_sq is not b[6] or store is not b[8]:
+            for a in (cut, v_sum, v_sq):
+                if a.dtype != np.float64 or a.shape != (3,) or not a.flags.c_contiguous:
+                    raise ValueError("epochs: cut, v_sum and v_sq must be contiguous float64 (3,) arrays")
+            if store.dtype != np.float64 or store.shape[1:] != (4,) or not store.flags.c_contiguous:
+                raise ValueError("epochs: store must be a contiguous float64 (rows, 4) array")
+            fb = self._ffi.from_buffer
+            self._bound = b = (*b[:2], cut, fb("double[]", cut), v_sum, fb("double[]", v_sum), v_sq,
+                               fb("double[]", v_sq), store, fb("double[]", store))
         if not (0 <= i < n and max_ep >= 1 and 0 < win <= store.shape[0] and 0 <= end <= store.shape[0]):
-            raise ValueError("epochs: 0 <= i < n, max_ep >= 1, win > 0 and 0 <= end <= rows required")
-        if n > self.gaps.shape[0]:  # room for a gap at every row
-            self.gaps = np.empty(n)
-            self._p["gaps"] = self._ffi.from_buffer("double[]", self.gaps)
+            raise ValueError("epochs: 0 <= i < n, max_ep >= 1, 0 < win <= rows and 0 <= end <= rows required")
         if max_ep > self.ep.shape[0]:
             self.ep = np.empty((max_ep, 13))
             self._p["ep"] = self._ffi.from_buffer("double[]", self.ep)
@@ -260,18 +256,15 @@ class Workspace:
         ctl[1] = end
         self.mag[0] = -1.0
         p = self._p
-        fb = self._ffi.from_buffer
-        k = self._lib.gc_epochs(fb("double[]", data), n, i, 1 if final else 0, max_ep, fb("double[]", cut), p["par"],
-                                p["st"], p["out"], p["gaps"], p["acc"], p["ctl"], fb("double[]", v_sum),
-                                fb("double[]", v_sq), fb("double[]", store), store.shape[0], win, p["ep"], p["mag"])
+        k = self._lib.gc_epochs(b[1], n, i, 1 if final else 0, max_ep, b[3], p["par"], p["st"], p["out"], p["gaps"],
+                                p["acc"], p["ctl"], b[5], b[7], b[9], store.shape[0], win, p["ep"], p["mag"])
         if k:
             self.first = False
         epochs = []
         g = 0
-        gaps = self.gaps
         for r in self.ep[:k].tolist():
             ng = int(r[1])
-            epochs.append((int(r[0]), gaps[g:g + ng].tolist() if ng else (), (r[2], r[3], r[4], r[5]), r[6:9],
+            epochs.append((int(r[0]), self.gaps[g:g + ng].tolist() if ng else (), (r[2], r[3], r[4], r[5]), r[6:9],
                            r[9:12], r[12]))
             g += ng
         m = self.mag.tolist()
@@ -287,7 +280,6 @@ class Workspace:
         if P.shape != (n, n):
             raise ValueError(f"propagate_epoch: P must be ({n}, {n})")
         prm = self.prm
-        prm[0:3] = self.par[12:15]
         prm[3:16] = (1.0 if decouple else 0.0, 1.0 if scale_g else 0.0, 1.0 if scale_a else 0.0, decay_bg,
                      decay_ba, decay_s, rz_c, rz_s, qvw, 1.0 if mag_ready else 0.0, q_h, 0.0, 0.0)
         prm[16:25] = FnC.reshape(-1)
@@ -361,28 +353,65 @@ class UpdateWorkspace:
         return 0, float(nis[0]), sd, dx, P_new
 
 
-def short_stats(window: np.ndarray) -> list:
-    """[mean (ch), max(mean of squares - mean^2, 0) (ch)] down the (ns, ch) window, as
-    MotionDetector.evaluate computes them with numpy (the same bits)."""
-    if _lib is None:
-        load()
-    b = np.ascontiguousarray(window, dtype=float)
-    ns, ch = b.shape
-    out = np.empty(2 * ch)
-    _lib.gc_short_stats(_dptr(b), ns, ch, _dptr(out))
-    return out.tolist()
+class MotionWorkspace:
+    """``MotionDetector``'s compiled steps on its window store (``store``: rows |f|, gyro xyz; the window
+    its ``n`` rows before a given end), with their buffers and cffi pointers allocated once, for one
+    detector; each result is a buffer of this workspace, valid until the next call. The window's
+    standardisation, autocorrelation sum and lag search, and short-window statistics in C give
+    numpy's bits (estimator/_c/gyrocore.c); the FFT between them stays numpy's (``spec``, ``ac_ch``:
+    its output buffers). Buffers once instead of per call: 4-5 us of a 38 us periodicity."""
 
+    def __init__(self, store: np.ndarray, n: int, nfft: int) -> None:
+        if store.dtype != np.float64 or store.ndim != 2 or not store.flags.c_contiguous or store.shape[1] > 16:
+            raise ValueError("MotionWorkspace: store must be a contiguous float64 (rows, <= 16) array")
+        if not 0 < n <= store.shape[0] or nfft < n or nfft % 2:
+            raise ValueError("MotionWorkspace: 0 < n <= rows and an even nfft >= n required")
+        self.store = store
+        self.n = n
+        ch = store.shape[1]
+        self.xt = np.empty((ch, n))                    # the standardised window, transposed
+        self.spec = np.empty((ch, nfft // 2 + 1), complex)
+        self.ac_ch = np.empty((ch, nfft))              # the channels' autocorrelations
+        self.ac = np.empty(n)
+        self.stats = np.empty(2 * ch)
+        self._pointers()
 
-def stride_lag(ac_ch: np.ndarray, n: int, lo: int, hi: int):
-    """(ac, k) of MotionDetector._periodicity from the (ch, >= n) autocorrelations ``ac_ch``: ac = the
-    sum of their first n lags over the channels divided by (its lag 0 + 1e-12), and k the stride lag
-    in [lo, hi) found in it (the same bits and the same lag as the numpy code)."""
-    if _lib is None:
-        load()
-    if ac_ch.dtype != np.float64 or ac_ch.ndim != 2 or not ac_ch.flags.c_contiguous or ac_ch.shape[1] < n:
-        raise ValueError(f"stride_lag: ac_ch must be a contiguous float64 (ch, >= {n}) array")
-    if not 0 <= lo and lo + 3 <= hi <= n:
-        raise ValueError("stride_lag: 0 <= lo, lo + 3 <= hi <= n required")
-    ac = np.empty(n)
-    k = _lib.gc_stride_lag(_dptr(ac_ch), ac_ch.shape[0], ac_ch.shape[1], n, lo, hi, _dptr(ac))
-    return ac, k
+    def _pointers(self) -> None:
+        self._ffi, self._lib = load()
+        fb = self._ffi.from_buffer
+        self._p = tuple(fb("double[]", a) for a in (self.store, self.xt, self.ac_ch, self.ac, self.stats))
+
+    def __getstate__(self):
+        return {k: v for k, v in self.__dict__.items() if k not in ("_ffi", "_lib", "_p")}
+
+    def __setstate__(self, state) -> None:
+        self.__dict__.update(state)
+        self._pointers()
+
+    def standardize(self, end: int) -> np.ndarray:
+        """``xt`` = ``((b - b.mean(0)) / ((b - b.mean(0)).std(0) + 1e-9)).T`` of the window b =
+        ``store[end - n:end]`` (MotionDetector._periodicity's normalisation, the same bits)."""
+        n, ch = self.n, self.store.shape[1]
+        if not n <= end <= self.store.shape[0]:
+            raise ValueError("standardize: n <= end <= rows required")
+        self._lib.gc_standardize(self._p[0] + ch * (end - n), n, ch, self._p[1])
+        return self.xt
+
+    def stride_lag(self, lo: int, hi: int):
+        """(ac, k) from the autocorrelations ``ac_ch``: ac = the sum of their first n lags over the channels
+        divided by (its lag 0 + 1e-12), and k the stride lag in [lo, hi) found in it (the same bits and
+        the same lag as MotionDetector._periodicity's numpy code)."""
+        if not 0 <= lo and lo + 3 <= hi <= self.n:
+            raise ValueError("stride_lag: 0 <= lo, lo + 3 <= hi <= n required")
+        ch, L = self.ac_ch.shape
+        k = self._lib.gc_stride_lag(self._p[2], ch, L, self.n, lo, hi, self._p[3])
+        return self.ac, k
+
+    def short_stats(self, end: int, ns: int) -> list:
+        """[mean (ch), max(mean of squares - mean^2, 0) (ch)] down ``store[end - ns:end]``, as
+        MotionDetector.evaluate computes them with numpy (the same bits)."""
+        ch = self.store.shape[1]
+        if not 0 < ns <= end <= self.store.shape[0]:
+            raise ValueError("short_stats: 0 < ns <= end <= rows required")
+        self._lib.gc_short_stats(self._p[0] + ch * (end - ns), ns, ch, self._p[4])
+        return self.stats.tolist()

@@ -410,21 +410,23 @@ class Calibrator:
                                          self._v_sq, motion._store, motion._end, motion.n)
             if not epochs:
                 break
-            motion.wrote(epochs[-1][0] - i, end)
+            k, j_last = len(epochs), epochs[-1][0]
+            motion.wrote(j_last - i, end)
+            self.n_epochs += k
+            self.epoch_counter += k
+            self.n_samples += j_last - i
+            self._v_n += k
             if mag is not None:
                 self._pending_mag = (data[mag[0], 7:10].copy(), mag[1])
+            filter_last = self.epoch_counter % fe == 0  # the last of epochs is a filter epoch
             for j, gaps, q, v, r, last_t in epochs:
-                self.n_epochs += 1
-                self.epoch_counter += 1
                 for dt in gaps:  # P is not read by the mechanization: its gaps can be applied after it
                     self.n_gaps += 1
                     self._gap(dt)
-                self.n_samples += j - i
-                self._v_n += 1
                 self.q_nb, self.v_n, self.r_n, self._last_t = q, v, r, last_t
-                if self.epoch_counter % fe != 0:
+                if j != j_last or not filter_last:
                     out.append(self._state_out(last_t, self._last_motion, (), ()))
-                else:  # the last of epochs
+                else:
                     ep = _Epoch(float(ws.acc[30]), *ws.acc_views, float(ws.acc[31]))  # views: valid in this epoch
                     ws.first = True
                     out.append(self._filter_epoch(data[i:j], last_t, ep))
@@ -786,8 +788,9 @@ class Calibrator:
         q_h = 0.0  # added to Q's horizontal velocity when decoupled (+ 0.0: no change)
         if decouple and cfg.heading_coupling_noise > 0.0:
             q_h = self._heading_coupling_q(ep, s_head)
-        FnC = 0.5 * Fn @ ep.C
-        FnCw = 0.5 * Fn @ ep.Cw if self._gyro_scale_on else None
+        h = 0.5 * Fn  # 0.5 * Fn @ C is (0.5 * Fn) @ C
+        FnC = h @ ep.C
+        FnCw = h @ ep.Cw if self._gyro_scale_on else None
         self.kf.P = ws.propagate_epoch(
             self.kf.P, decouple, self._gyro_scale_on, self._accel_scale_on, math.exp(-T / cfg.gyro_bias_tau_s),
             math.exp(-T / cfg.accel_bias_tau_s), math.exp(-T / cfg.scale_tau_s), c, s_, qvw, self.mag_ready, q_h,

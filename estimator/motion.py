@@ -69,7 +69,8 @@ class MotionDetector:
         # last n rows are moved to the front only when the buffer is full (the same values)
         self._store = np.zeros((self.n + max(4 * self.n, 1024), 4))
         self._end = self.n
-        self._compiled = compiled
+        self._ws = _core.MotionWorkspace(self._store, self.n, self._nfft) if compiled else None
+        self._inv_nfft = np.reciprocal(float(self._nfft))  # irfft's 1 / L (np.fft's normalisation)
         self.count = 0
         self.th = (static_gyro_rad_s, static_accel_m_s2, quasi_gyro_rad_s, quasi_accel_m_s2)
         self.walk_periodicity = walk_periodicity
@@ -127,15 +128,15 @@ class MotionDetector:
         lo, hi = int(0.75 * self.rate_hz), min(n - 2, int(1.7 * self.rate_hz))
         if hi <= lo + 2:
             return 0.0, 0.0
-        if self._compiled and _pfu is not None:
+        ws = self._ws
+        if ws is not None and _pfu is not None:
             # the same operations (standardisation in C in numpy's order, numpy's own FFT kernels on the
-            # contiguous transposed window, without np.fft's per-call checks, the lag search in C), the same bits
-            xt = _core.standardize(self.buf)
-            L = self._nfft
-            spec = _pfu.rfft_n_even(xt, 1, out=np.empty((4, L // 2 + 1), complex))  # L points: even
-            ac_ch = _pfu.irfft((spec * spec.conj()).real, np.reciprocal(float(L)), out=np.empty((4, L)))
+            # contiguous transposed window, without np.fft's per-call checks, the lag search in C), the
+            # same bits, in the workspace's buffers
+            spec = _pfu.rfft_n_even(ws.standardize(self._end), 1, out=ws.spec)  # L points: even
+            ac_ch = _pfu.irfft((spec * spec.conj()).real, self._inv_nfft, out=ws.ac_ch)
             ac_f = ac_ch[0, :n]  # |f| alone
-            ac, k = _core.stride_lag(ac_ch, n, lo, hi)
+            ac, k = ws.stride_lag(lo, hi)
         else:
             x = self.buf - self.buf.mean(axis=0)
             # normalise each channel so gyro and accel contribute alike
@@ -170,11 +171,11 @@ class MotionDetector:
 
     def evaluate(self) -> MotionStats:
         ns = min(self.n_short, max(2, self.count))
-        short = self._store[self._end - ns:self._end]
-        if self._compiled:  # the same sums in C, in numpy's order
-            s = _core.short_stats(short)
+        if self._ws is not None:  # the same sums in C, in numpy's order
+            s = self._ws.short_stats(self._end, ns)
             mean0, var = s[0], s[4:]
         else:
+            short = self._store[self._end - ns:self._end]
             mean = short.sum(axis=0) / ns
             var = np.einsum("ij,ij->j", short, short) / ns - mean * mean
             var = np.maximum(var, 0.0).tolist()

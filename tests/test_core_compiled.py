@@ -242,11 +242,12 @@ def test_motion_detector_compiled_statistics_are_bit_for_bit_numpys(rate_hz):
 
 
 def test_stride_lag_is_the_numpy_search():
-    """_core.stride_lag (the channel sum, normalisation and lag search of MotionDetector._periodicity in
-    C) against the numpy code: the same ac bits and the same lag, with ties (the first wins), plateaus
-    and a NaN (numpy's max and argmax: the first NaN)."""
+    """MotionWorkspace.stride_lag (the channel sum, normalisation and lag search of
+    MotionDetector._periodicity in C) against the numpy code: the same ac bits and the same lag, with ties
+    (the first wins), plateaus and a NaN (numpy's max and argmax: the first NaN)."""
     rng = np.random.default_rng(11)
     n, lo, hi = 254, 74, 168
+    ws = _core.MotionWorkspace(np.zeros((4 * n, 4)), n, 2 * n)
     for trial in range(300):
         ac_ch = rng.normal(0.0, 1.0, (4, 2 * n))
         ac_ch[:, 0] += 40.0
@@ -264,7 +265,8 @@ def test_stride_lag_is_the_numpy_search():
             if s[i] >= s[i - 1] and s[i] >= s[i + 1] and s[i] >= 0.85 * best:
                 k_ref = i + lo
                 break
-        ac, k = _core.stride_lag(ac_ch, n, lo, hi)
+        ws.ac_ch[:] = ac_ch
+        ac, k = ws.stride_lag(lo, hi)
         assert k == k_ref
         assert np.array_equal(ac, ac_ref, equal_nan=True)
 
