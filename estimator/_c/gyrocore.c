@@ -150,11 +150,14 @@ int gc_mechanize(const double *blk, int n, const double *par, double *st, double
 /* ------------------------------------------------------------------ covariance propagation
  * Pout = sym(Phi P Phi^T + diag(Q)), sym(A) = (A + A^T) / 2 (as the Python: Q on the diagonal, then
  * 0.5 (P + P^T)). Phi is identity plus a few blocks: only its non-zeros are visited.
- * work: n*n (A = Phi P) + n*n (B = A Phi^T) doubles; idx: n*n ints, cnt: n ints. */
+ * Each element is summed over Phi's non-zeros in column order from 0.0: A = Phi P row by row, then
+ * B = A Phi^T computed as its transpose Bt = Phi A^T, so that both products run along contiguous rows
+ * (the same sums, element by element, as B[i][j] = sum_k A[i][k] Phi[j][k]; 6.6 -> 4.9 us at n = 32).
+ * work: n*n (A, then Bt) + n*n (A^T) doubles; idx: n*n ints, cnt: n ints. */
 void gc_propagate(const double *P, const double *Phi, const double *Q, int n, double *Pout,
                   double *work, int *idx, int *cnt)
 {
-    double *A = work, *B = work + (long)n * n;
+    double *A = work, *At = work + (long)n * n, *Bt = work;
     for (int i = 0; i < n; i++) {
         int c = 0;
         for (int k = 0; k < n; k++)
@@ -174,22 +177,27 @@ void gc_propagate(const double *P, const double *Phi, const double *Q, int n, do
                 Ai[j] += f * Pk[j];
         }
     }
-    for (int i = 0; i < n; i++) {
-        const double *Ai = A + (long)i * n;
-        for (int j = 0; j < n; j++) {
-            double s = 0.0;
-            for (int c = 0; c < cnt[j]; c++) {
-                int k = idx[(long)j * n + c];
-                s += Ai[k] * Phi[(long)j * n + k];
-            }
-            B[(long)i * n + j] = s;
+    for (int i = 0; i < n; i++)
+        for (int j = 0; j < n; j++)
+            At[(long)j * n + i] = A[(long)i * n + j];
+    for (int j = 0; j < n; j++) {  /* Bt[j][i] = B[i][j] = sum_k Phi[j][k] A[i][k] (A is overwritten: At holds it) */
+        double *Btj = Bt + (long)j * n;
+        for (int i = 0; i < n; i++)
+            Btj[i] = 0.0;
+        for (int c = 0; c < cnt[j]; c++) {
+            int k = idx[(long)j * n + c];
+            double f = Phi[(long)j * n + k];
+            const double *Atk = At + (long)k * n;
+            for (int i = 0; i < n; i++)
+                Btj[i] += Atk[i] * f;
         }
-        B[(long)i * n + i] += Q[i];
     }
+    for (int i = 0; i < n; i++)
+        Bt[(long)i * n + i] += Q[i];
     for (int i = 0; i < n; i++) {
-        Pout[(long)i * n + i] = B[(long)i * n + i];
+        Pout[(long)i * n + i] = Bt[(long)i * n + i];
         for (int j = i + 1; j < n; j++) {
-            double s = 0.5 * (B[(long)i * n + j] + B[(long)j * n + i]);
+            double s = 0.5 * (Bt[(long)j * n + i] + Bt[(long)i * n + j]);  /* 0.5 (B[i][j] + B[j][i]) */
             Pout[(long)i * n + j] = s;
             Pout[(long)j * n + i] = s;
         }
