@@ -141,7 +141,7 @@ class Workspace:
         self.gaps = np.empty(256)
         self.acc = np.zeros(32)
         self.ep = np.empty((8, 13))  # gc_epochs' per-epoch results
-        self.ctl = np.zeros(2, dtype=np.intc)
+        self.ctl = np.zeros(3, dtype=np.intc)  # gc_epochs' first, the store's end, the number of gaps
         self.mag = np.empty(5)
         self.first = True  # the next epoch starts a filter epoch: acc = its integrals
         self.lay = np.array(lay, dtype=np.intc)
@@ -219,9 +219,9 @@ class Workspace:
         its first element updated in place), then ``epoch`` on it with ``MotionDetector.reserve``'s
         rows in the detector's ``store`` (its end ``end``, window length ``win``).
 
-        Returns (epochs, end, mag): epochs a list with per epoch (its end row, its gaps' dt (a list),
-        q_nb (tuple), v_n, r_n (lists), last_t); end the store's new end; mag (row of data, q_at_mag)
-        of the last magnetometer reading, or None."""
+        Returns (epochs, gaps, end, mag): epochs a list with per epoch [its end row, its number of gaps,
+        q_nb (4), v_n (3), r_n (3), last_t] (plain floats); gaps every epoch's gaps' dt in order; end the
+        store's new end; mag (row of data, q_at_mag) of the last magnetometer reading, or None."""
         n = data.shape[0]
         b = self._bound
         if data is not b[0]:  # a new push's data: the next calls (one per filter epoch) pass the same array
@@ -260,15 +260,10 @@ class Workspace:
                                 p["acc"], p["ctl"], b[5], b[7], b[9], store.shape[0], win, p["ep"], p["mag"])
         if k:
             self.first = False
-        epochs = []
-        g = 0
-        for r in self.ep[:k].tolist():
-            ng = int(r[1])
-            epochs.append((int(r[0]), self.gaps[g:g + ng].tolist() if ng else (), (r[2], r[3], r[4], r[5]), r[6:9],
-                           r[9:12], r[12]))
-            g += ng
+        ng = int(ctl[2])
         m = self.mag.tolist()
-        return epochs, int(ctl[1]), (int(m[0]), (m[1], m[2], m[3], m[4])) if m[0] >= 0.0 else None
+        return (self.ep[:k].tolist(), self.gaps[:ng].tolist() if ng else (), int(ctl[1]),
+                (int(m[0]), (m[1], m[2], m[3], m[4])) if m[0] >= 0.0 else None)
 
     def propagate_epoch(self, P: np.ndarray, decouple: bool, scale_g: bool, scale_a: bool, decay_bg: float,
                         decay_ba: float, decay_s: float, rz_c: float, rz_s: float, qvw: float, mag_ready: bool,

@@ -405,12 +405,12 @@ class Calibrator:
         cut[0] = self._t_epoch_end
         i, n = 0, data.shape[0]
         while i < n:
-            epochs, end, mag = ws.epochs(data, i, final, fe - self.epoch_counter % fe, cut, self.bg, self.sg, self.ba,
-                                         self.sa, self.q_nb, self.v_n, self.r_n, self._last_t, self._v_sum,
-                                         self._v_sq, motion._store, motion._end, motion.n)
+            epochs, gaps, end, mag = ws.epochs(data, i, final, fe - self.epoch_counter % fe, cut, self.bg, self.sg,
+                                               self.ba, self.sa, self.q_nb, self.v_n, self.r_n, self._last_t,
+                                               self._v_sum, self._v_sq, motion._store, motion._end, motion.n)
             if not epochs:
                 break
-            k, j_last = len(epochs), epochs[-1][0]
+            k, j_last = len(epochs), int(epochs[-1][0])
             motion.wrote(j_last - i, end)
             self.n_epochs += k
             self.epoch_counter += k
@@ -419,17 +419,21 @@ class Calibrator:
             if mag is not None:
                 self._pending_mag = (data[mag[0], 7:10].copy(), mag[1])
             filter_last = self.epoch_counter % fe == 0  # the last of epochs is a filter epoch
-            for j, gaps, q, v, r, last_t in epochs:
-                for dt in gaps:  # P is not read by the mechanization: its gaps can be applied after it
-                    self.n_gaps += 1
-                    self._gap(dt)
-                self.q_nb, self.v_n, self.r_n, self._last_t = q, v, r, last_t
+            g = 0
+            for r in epochs:  # [end row, gaps, q_nb (4), v_n (3), r_n (3), last_t]
+                if r[1]:  # P is not read by the mechanization: its gaps can be applied after it
+                    for dt in gaps[g:g + int(r[1])]:
+                        self.n_gaps += 1
+                        self._gap(dt)
+                    g += int(r[1])
+                self.q_nb, self.v_n, self.r_n, self._last_t = (r[2], r[3], r[4], r[5]), r[6:9], r[9:12], r[12]
+                j = int(r[0])
                 if j != j_last or not filter_last:
-                    out.append(self._state_out(last_t, self._last_motion, (), ()))
+                    out.append(self._state_out(r[12], self._last_motion, (), ()))
                 else:
                     ep = _Epoch(float(ws.acc[30]), *ws.acc_views, float(ws.acc[31]))  # views: valid in this epoch
                     ws.first = True
-                    out.append(self._filter_epoch(data[i:j], last_t, ep))
+                    out.append(self._filter_epoch(data[i:j], r[12], ep))
                 i = j
         self._t_epoch_end = float(cut[0])
         return i
@@ -702,14 +706,14 @@ class Calibrator:
         if T <= 0:
             return
         Phi = self._Phi
-        Fn = skew(ep.fn.tolist())  # integral of [f_n x] (from plain floats: faster, the same array)
         s_head = math.sqrt(max(float(self.kf.P[SL.att.start + 2, SL.att.start + 2]), 0.0))
         decouple = not cfg.heading_accel_coupling and s_head > cfg.heading_coupling_min_sigma_deg * DEG
+        if self._compiled:
+            self._propagate_compiled(ep, T, s_head, decouple)
+            return
+        Fn = skew(ep.fn.tolist())  # integral of [f_n x] (from plain floats: faster, the same array)
         if decouple:
             Fn[:, 2] = 0.0
-        if self._compiled:
-            self._propagate_compiled(ep, T, Fn, s_head, decouple)
-            return
         Phi[:] = self._I
         Wie = skew(self.w_ie_n) * T
         a, v, r = SL.att, SL.vel, SL.pos
@@ -777,7 +781,7 @@ class Calibrator:
         f_h = math.hypot(float(ep.fn[0]), float(ep.fn[1]))
         return (self.cfg.heading_coupling_noise * min(1.0, s_head) * f_h) ** 2
 
-    def _propagate_compiled(self, ep: _Epoch, T: float, Fn: np.ndarray, s_head: float, decouple: bool) -> None:
+    def _propagate_compiled(self, ep: _Epoch, T: float, s_head: float, decouple: bool) -> None:
         """``_propagate`` with Phi and Q built in C (``_core.Workspace.propagate_epoch``) element by
         element as above; the 3x3 products and v_walk's turn stay in numpy (their rounding)."""
         cfg = self.cfg
@@ -788,7 +792,12 @@ class Calibrator:
         q_h = 0.0  # added to Q's horizontal velocity when decoupled (+ 0.0: no change)
         if decouple and cfg.heading_coupling_noise > 0.0:
             q_h = self._heading_coupling_q(ep, s_head)
-        h = 0.5 * Fn  # 0.5 * Fn @ C is (0.5 * Fn) @ C
+        # 0.5 * Fn (0.5 * Fn @ C is (0.5 * Fn) @ C) from plain floats: 0.5 * skew(fn), its third column
+        # zeroed when decoupled, the same elements (signed zeros included) without skew's array and numpy's
+        # multiply and assignment (2.7 -> 1.4 us)
+        f0, f1, f2 = ep.fn.tolist()
+        h = np.array(((0.0, 0.5 * -f2, 0.0 if decouple else 0.5 * f1), (0.5 * f2, 0.0, 0.0 if decouple else 0.5 * -f0),
+                      (0.5 * -f1, 0.5 * f0, 0.0)))
         FnC = h @ ep.C
         FnCw = h @ ep.Cw if self._gyro_scale_on else None
         self.kf.P = ws.propagate_epoch(

@@ -309,11 +309,11 @@ def test_epochs_cut_mechanize_and_write_the_motion_window_as_the_python_loop():
         ref.push(blk[:, 4:7], blk[:, 1:4])
         ref_ws.first = True
         q, vn, rn, last_t, mag_row, q_mag, gaps = ref_ws.epoch(blk, *est.values(), *state, *v_ref)
-        epochs, end, mag = ws.epochs(data, i, True, 1, cut, *est.values(), *state, *v, det._store, det._end, det.n)
+        epochs, gaps_c, end, mag = ws.epochs(data, i, True, 1, cut, *est.values(), *state, *v, det._store, det._end,
+                                             det.n)
         ws.first = True
         det.wrote(j - i, end)
-        assert [e[0] for e in epochs] == [j]
-        assert (list(epochs[0][1]), *epochs[0][2:]) == (list(gaps), q, vn, rn, last_t)
+        assert epochs == [[j, len(gaps), *q, *vn, *rn, last_t]] and list(gaps_c) == list(gaps)
         assert mag == ((i + mag_row, q_mag) if mag_row >= 0 else None)
         assert np.array_equal(ws.acc, ref_ws.acc) and np.array_equal(v[0], v_ref[0]) and np.array_equal(v[1], v_ref[1])
         assert np.array_equal(det.buf, ref.buf)

@@ -584,7 +584,8 @@ int gc_stride_lag(const double *ac_ch, int ch, long stride, int n, int lo, int h
  * cut (in/out): t_epoch_end, half (0.5 nominal_dt), epoch_s. The search is bisect.bisect_left's over
  *   the whole of t (the same steps, also for time stamps out of order).
  * final: the last rows of the data (an epoch that does not reach its end is cut at row n).
- * ctl (in/out ints): first (gc_epoch's, 0 after the first epoch), end (the store's MotionDetector._end).
+ * ctl (in/out ints): first (gc_epoch's, 0 after the first epoch), end (the store's MotionDetector._end),
+ *   (out) the number of gaps written.
  * store: the detector's store (store_rows rows of 4), win its window length n.
  * ep (out, 13 per epoch): the epoch's end row j, its number of gaps, then st after it (q4 v3 r3 last_t).
  * gaps (out): every epoch's gaps in order (room for n - i0). mag (out): the row of blk of the last
@@ -648,5 +649,6 @@ int gc_epochs(const double *blk, int n, int i0, int final, int max_ep, double *c
         k++;
     }
     cut[0] = t_end;
+    ctl[2] = n_gaps;
     return k;
 }
