@@ -7,7 +7,11 @@ same inputs and outputs as the Python reference they replace, selected by
 - ``propagate``: ``sym(Phi P Phi^T + diag(Q))`` of ``Calibrator._propagate``, visiting only the
   non-zeros of Phi (identity plus a few 3x3 blocks);
 - ``update``: the gain, NIS gate and covariance update of ``ErrorStateFilter.update`` with the
-  Schmidt consider states, visiting only the non-zeros of H.
+  Schmidt consider states, visiting only the non-zeros of H;
+- the same with their buffers allocated once, for the calibrator's per-epoch calls: ``Workspace``
+  (``epochs``: ``Calibrator._drain``'s epoch cutting and mechanization of every output epoch up to the
+  next filter epoch in one call; ``propagate_epoch``), ``UpdateWorkspace`` and ``MotionWorkspace``
+  (``MotionDetector``'s steps around its FFT).
 
 The module is built at install time (``hatch_build.py``). Importing this file does not load it:
 ``load()`` does, on first use, so ``gyrocal --help`` does not pay for it (it costs a few ms).

@@ -396,8 +396,9 @@ class Calibrator:
         """``_drain``'s loop with ``_process_epoch``'s mechanization on the compiled core: the epoch
         cutting, the mechanization, the filter epoch's integrals and the motion window's rows of every
         output epoch up to the next filter epoch in one C call (``Workspace.epochs``), so the Python
-        runs per output epoch only its bookkeeping and state (one call per epoch: 96k samples/s on the
-        100 Hz walk of make bench before). Appends the states to ``out``; returns the first row not used."""
+        runs per output epoch only its bookkeeping and state (600 s 100 Hz walk of make bench: 97-103k ->
+        109-114k samples/s against one C call per output epoch, measured in the same runs).
+        Appends the states to ``out``; returns the first row not used."""
         cfg, ws, motion = self.cfg, self._ws, self.motion
         fe = cfg.filter_every
         data = np.ascontiguousarray(data, dtype=float)

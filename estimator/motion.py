@@ -95,7 +95,8 @@ class MotionDetector:
 
     def reserve(self, k: int) -> np.ndarray:
         """``push``'s bookkeeping for k > 0 new rows; returns the window rows to write (a view), for the
-        newest min(k, n) of them: |f|, then the three rates (the compiled calibrator writes them in C)."""
+        newest min(k, n) of them: |f|, then the three rates (the compiled calibrator takes these steps in C
+        and reports them with ``wrote``)."""
         self.count += k
         self._period_age += k
         self._new += k
