@@ -260,6 +260,11 @@ class Calibrator:
             self._initialize(data)
         i = 0
         n = data.shape[0]
+        if self._compiled:
+            i = self._drain_compiled(data, final, out)
+            if i < n:
+                self._pending, self._pending_n = [data[i:]], n - i
+            return out
         t = data[:, 0].tolist()  # plain floats (numpy scalars cost ~10x per comparison)
         # An epoch closes with the sample that reaches its end to within half a sample period: that
         # sample belongs to it, so the epoch is out as soon as that sample is in, without waiting
@@ -370,42 +375,85 @@ class Calibrator:
 
     # ------------------------------------------------------------------ one epoch
     def _process_epoch(self, blk: np.ndarray) -> CalibrationState:
+        """One output epoch on the Python core (the compiled one: ``_drain_compiled``)."""
         cfg = self.cfg
         self.n_epochs += 1
         self.epoch_counter += 1
-        records: list[UpdateRecord] = []
-        active: list[str] = []
         # the motion detector gets the raw rates: it uses only their spread (and mean-removed
         # periodicity), which a constant bias does not change; removing the current estimate would put a
         # step into its window each time an update moves the estimate, and a device lying still would
         # look moved
-        if self._compiled:  # in C: the integrals summed into the filter epoch's, the rows into the motion window
-            ep, mag_sample, q_at_mag = self._mechanize_compiled(blk, False, self.motion.reserve(blk.shape[0]))
-        else:
-            ep, mag_sample, q_at_mag = self._mechanize(blk)
-            self.motion.push(blk[:, 4:7], blk[:, 1:4])
+        ep, mag_sample, q_at_mag = self._mechanize(blk)
+        self.motion.push(blk[:, 4:7], blk[:, 1:4])
         t_end = self._last_t
         if mag_sample is not None:
             self._pending_mag = (mag_sample, q_at_mag)
-        if ep is not None:  # the Python core: the filter epoch's integrals
-            acc = self._ep_acc
-            if acc is None:
-                self._ep_acc = acc = ep
-            else:
-                acc.dt += ep.dt; acc.C += ep.C; acc.Cw += ep.Cw; acc.Cf += ep.Cf; acc.fn += ep.fn
-                acc.yaw_rad += ep.yaw_rad
+        acc = self._ep_acc  # the filter epoch's integrals
+        if acc is None:
+            self._ep_acc = acc = ep
+        else:
+            acc.dt += ep.dt; acc.C += ep.C; acc.Cw += ep.Cw; acc.Cf += ep.Cf; acc.fn += ep.fn
+            acc.yaw_rad += ep.yaw_rad
         if self.epoch_counter % cfg.filter_every != 0:
             return self._state_out(t_end, self._last_motion, (), ())
-        if self._compiled:
-            ws = self._ws
-            ep = _Epoch(float(ws.acc[30]), *ws.acc_views, float(ws.acc[31]))  # views: valid in this epoch
-            ws.first = True
-        else:
-            ep = self._ep_acc
-            self._ep_acc = None
-        if self._pending_mag is not None:
-            mag_sample, q_at_mag = self._pending_mag
-            self._pending_mag = None
+        self._ep_acc = None
+        return self._filter_epoch(blk, t_end, acc)
+
+    def _drain_compiled(self, data: np.ndarray, final: bool, out: list) -> int:
+        """``_drain``'s loop with ``_process_epoch``'s mechanization on the compiled core: the epoch
+        cutting, the mechanization, the filter epoch's integrals and the motion window's rows of every
+        output epoch up to the next filter epoch in one C call (``Workspace.epochs``), so the Python
+        runs per output epoch only its bookkeeping and state (600 s 100 Hz walk of make bench: 97-103k ->
+        109-114k samples/s against one C call per output epoch, measured in the same runs).
+        Appends the states to ``out``; returns the first row not used."""
+        cfg, ws, motion = self.cfg, self._ws, self.motion
+        fe = cfg.filter_every
+        data = np.ascontiguousarray(data, dtype=float)
+        cut = self._cut
+        cut[0] = self._t_epoch_end
+        i, n = 0, data.shape[0]
+        while i < n:
+            epochs, gaps, end, mag = ws.epochs(data, i, final, fe - self.epoch_counter % fe, cut, self.bg, self.sg,
+                                               self.ba, self.sa, self.q_nb, self.v_n, self.r_n, self._last_t,
+                                               self._v_sum, self._v_sq, motion._store, motion._end, motion.n)
+            if not epochs:
+                break
+            k, j_last = len(epochs), int(epochs[-1][0])
+            motion.wrote(j_last - i, end)
+            self.n_epochs += k
+            self.epoch_counter += k
+            self.n_samples += j_last - i
+            self._v_n += k
+            if mag is not None:
+                self._pending_mag = (data[mag[0], 7:10].copy(), mag[1])
+            filter_last = self.epoch_counter % fe == 0  # the last of epochs is a filter epoch
+            g = 0
+            for r in epochs:  # [end row, gaps, q_nb (4), v_n (3), r_n (3), last_t]
+                if r[1]:  # P is not read by the mechanization: its gaps can be applied after it
+                    for dt in gaps[g:g + int(r[1])]:
+                        self.n_gaps += 1
+                        self._gap(dt)
+                    g += int(r[1])
+                self.q_nb, self.v_n, self.r_n, self._last_t = (r[2], r[3], r[4], r[5]), r[6:9], r[9:12], r[12]
+                j = int(r[0])
+                if j != j_last or not filter_last:
+                    out.append(self._state_out(r[12], self._last_motion, (), ()))
+                else:
+                    ep = _Epoch(float(ws.acc[30]), *ws.acc_views, float(ws.acc[31]))  # views: valid in this epoch
+                    ws.first = True
+                    out.append(self._filter_epoch(data[i:j], r[12], ep))
+                i = j
+        self._t_epoch_end = float(cut[0])
+        return i
+
+    def _filter_epoch(self, blk: np.ndarray, t_end: float, ep: _Epoch) -> CalibrationState:
+        """The filter epoch ending with the output epoch ``blk`` (mechanized): propagation over ``ep``
+        (the filter epoch's integrals), motion detection, constraints, evaluation."""
+        cfg = self.cfg
+        records: list[UpdateRecord] = []
+        active: list[str] = []
+        mag_sample, q_at_mag = self._pending_mag or (None, None)
+        self._pending_mag = None
         self._propagate(ep)
         ms = self.motion.evaluate()
         self._last_motion = ms
@@ -632,22 +680,18 @@ class Calibrator:
                     np.array(((F0, F1, F2), (F3, F4, F5), (F6, F7, F8))), np.array((fn0, fn1, fn2)), yaw)
         return ep, mag_sample, q_at_mag
 
-    def _mechanize_compiled(self, blk: np.ndarray, epoch: bool = True, motion_rows: np.ndarray | None = None):
+    def _mechanize_compiled(self, blk: np.ndarray):
         """``_mechanize`` in C (estimator/_core.py): the same floating-point operations, bit for bit.
-        The epoch's integrals are also added into the filter epoch's in C (``Workspace.acc``);
-        ``epoch=False`` returns None in place of this epoch's ``_Epoch`` (``_process_epoch`` needs none);
-        ``motion_rows`` (``MotionDetector.reserve``) get the motion detector's rows of ``blk``."""
+        The epoch's integrals are also added into the filter epoch's in C (``Workspace.acc``)."""
         (self.q_nb, self.v_n, self.r_n, self._last_t, mag_row, q_at_mag,
          gaps) = self._ws.epoch(blk, self.bg, self.sg, self.ba, self.sa, self.q_nb, self.v_n, self.r_n,
-                                self._last_t, self._v_sum, self._v_sq, motion_rows)
+                                self._last_t, self._v_sum, self._v_sq)
         for dt in gaps:  # P is not read in the loop, so the gaps can be applied after it, in order
             self.n_gaps += 1
             self._gap(dt)
         self.n_samples += blk.shape[0]
         self._v_n += 1
         mag_sample = blk[mag_row, 7:10].copy() if mag_row >= 0 else None
-        if not epoch:
-            return None, mag_sample, q_at_mag
         o = self._ws.out[:32].copy()
         return (_Epoch(float(o[30]), o[0:9].reshape(3, 3), o[9:18].reshape(3, 3), o[18:27].reshape(3, 3), o[27:30],
                        float(o[31])), mag_sample, q_at_mag)
@@ -670,14 +714,14 @@ class Calibrator:
         if T <= 0:
             return
         Phi = self._Phi
-        Fn = skew(ep.fn.tolist())  # integral of [f_n x] (from plain floats: faster, the same array)
         s_head = math.sqrt(max(float(self.kf.P[SL.att.start + 2, SL.att.start + 2]), 0.0))
         decouple = not cfg.heading_accel_coupling and s_head > cfg.heading_coupling_min_sigma_deg * DEG
+        if self._compiled:
+            self._propagate_compiled(ep, T, s_head, decouple)
+            return
+        Fn = skew(ep.fn.tolist())  # integral of [f_n x] (from plain floats: faster, the same array)
         if decouple:
             Fn[:, 2] = 0.0
-        if self._compiled:
-            self._propagate_compiled(ep, T, Fn, s_head, decouple)
-            return
         Phi[:] = self._I
         Wie = skew(self.w_ie_n) * T
         a, v, r = SL.att, SL.vel, SL.pos
@@ -745,7 +789,7 @@ class Calibrator:
         f_h = math.hypot(float(ep.fn[0]), float(ep.fn[1]))
         return (self.cfg.heading_coupling_noise * min(1.0, s_head) * f_h) ** 2
 
-    def _propagate_compiled(self, ep: _Epoch, T: float, Fn: np.ndarray, s_head: float, decouple: bool) -> None:
+    def _propagate_compiled(self, ep: _Epoch, T: float, s_head: float, decouple: bool) -> None:
         """``_propagate`` with Phi and Q built in C (``_core.Workspace.propagate_epoch``) element by
         element as above; the 3x3 products and v_walk's turn stay in numpy (their rounding)."""
         cfg = self.cfg
@@ -756,8 +800,14 @@ class Calibrator:
         q_h = 0.0  # added to Q's horizontal velocity when decoupled (+ 0.0: no change)
         if decouple and cfg.heading_coupling_noise > 0.0:
             q_h = self._heading_coupling_q(ep, s_head)
-        FnC = 0.5 * Fn @ ep.C
-        FnCw = 0.5 * Fn @ ep.Cw if self._gyro_scale_on else None
+        # 0.5 * Fn (0.5 * Fn @ C is (0.5 * Fn) @ C) from plain floats: 0.5 * skew(fn), its third column
+        # zeroed when decoupled, the same elements (signed zeros included) without skew's array and numpy's
+        # multiply and assignment (2.7 -> 1.4 us)
+        f0, f1, f2 = ep.fn.tolist()
+        h = np.array(((0.0, 0.5 * -f2, 0.0 if decouple else 0.5 * f1), (0.5 * f2, 0.0, 0.0 if decouple else 0.5 * -f0),
+                      (0.5 * -f1, 0.5 * f0, 0.0)))
+        FnC = h @ ep.C
+        FnCw = h @ ep.Cw if self._gyro_scale_on else None
         self.kf.P = ws.propagate_epoch(
             self.kf.P, decouple, self._gyro_scale_on, self._accel_scale_on, math.exp(-T / cfg.gyro_bias_tau_s),
             math.exp(-T / cfg.accel_bias_tau_s), math.exp(-T / cfg.scale_tau_s), c, s_, qvw, self.mag_ready, q_h,
@@ -787,6 +837,7 @@ class Calibrator:
             self._ws = _core.Workspace(N_STATES, lay, q, (*self.w_ie_n.tolist(), self.g, self.nominal_dt,
                                             1.0 if self._gyro_scale_on else 0.0, 1.0 if self._accel_scale_on else 0.0))
             self._Phi = self._ws.Phi  # written by the C: the Phi of the last propagation, as on the Python core
+            self._cut = np.array([0.0, 0.5 * self.nominal_dt, cfg.epoch_s])  # _drain's epoch end, half, epoch_s
 
     # ------------------------------------------------------------------ constraints helpers
     def start_window(self, kind: str, t_s: float) -> None:
