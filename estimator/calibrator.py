@@ -65,9 +65,17 @@ class CalibratorConfig:
     # on the hard simulator (1-3 % drawn per axis) a 0.5 % prior gave bias NEES 7 and 3-sigma
     # coverage >= 0.95 on 13 of 30 walks, 2 % learnt NEES 3.1 and 20 of 30 (considered: 20, but 0.6 %
     # false publishes on the Tyrex walks); on the Tyrex walks the wider sigma publishes fewer axes
-    # (63 -> 42 %). The accelerometer's made no measurable difference and cost time.
+    # (63 -> 42 %).
+    # The accelerometer's (1 % prior, learnt with the gyro's): when the device turns to a new pose (a
+    # pause, a change of grip) its scale error projects into the tilt differently, and the tilt jump
+    # was read as gyro bias (hard sim dangling seed 1, no magnetometer: the vertical-axis sigma fell
+    # 1.85 -> 0.57 deg/s in a 5 s pause while its error grew 3.3 -> 4.2). Measured off -> learn:
+    # Tyrex 58 -> 59 walk-axes within 0.10 + 2 unc, mean RMS 0.069 -> 0.066, lowest coverage 0.96 ->
+    # 0.98; hard sim coverage >= 0.95 with the magnetometer on 24 -> 29 / 27 -> 26 / 23 -> 24 / 25 ->
+    # 24 of 30 walks (seeds 1-6 / 7-12 / 13-18 / 19-24), false publishes 0.06 -> 0.00 / 0.11 -> 0.91 /
+    # 4.0 -> 2.8 / 1.0 -> 1.1 % of epochs; without it 77 of 90 either way (seeds 1-18); speed the same
     gyro_scale: str = "learn"
-    accel_scale: str = "off"
+    accel_scale: str = "learn"
     # priors (1 sigma)
     gyro_bias_sigma0_dps: float = 6.0        # biases of up to 10 deg/s are learnt without retuning
     accel_bias_sigma0_m_s2: float = 0.2
