@@ -36,7 +36,7 @@ def mocap_section(jobs: int = 2) -> None:
 
 def hard_sim_section(quick: bool = False) -> None:
     """The hard simulator, with and without the magnetometer (benchmarks/hard_sim.py)."""
-    from .hard_sim import CONTEXTS, DURATION_S, SEEDS, hard_sim_rows, table_lines
+    from .hard_sim import CONTEXTS, DURATION_S, HOLDOUT_SEEDS, SEEDS, hard_sim_rows, holdout_lines, table_lines
 
     seeds = SEEDS[:1] if quick else SEEDS
     print(f"\nHard simulator: {len(CONTEXTS)} contexts x {len(seeds)} seeds, every realism switch on")
@@ -51,6 +51,12 @@ def hard_sim_section(quick: bool = False) -> None:
     md()
     for line in lines:
         md(line)
+    if not quick:
+        # the same summary on seeds 7-24 (the table's 1-6 are the set the calibrator was tuned on)
+        held = holdout_lines(hard_sim_rows(True, seeds=HOLDOUT_SEEDS), hard_sim_rows(False, seeds=HOLDOUT_SEEDS))
+        print("\n".join(held))
+        for line in held:
+            md(line)
     md()
 
 

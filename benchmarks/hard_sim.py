@@ -20,6 +20,8 @@ import numpy as np
 DEG = math.pi / 180.0
 CONTEXTS = ("hold", "ear", "dangling", "pocket", "backpack")
 SEEDS = (1, 2, 3, 4, 5, 6)
+# beyond the table's seeds 1-6, the set tuned on: 7-12 were checked during the tuning, 13-24 only after it
+HOLDOUT_SEEDS = tuple(range(7, 25))
 INJECT_DPS = (3.0, -3.0, 3.0)
 DURATION_S = 150.0
 
@@ -112,6 +114,21 @@ def table_lines(rows_mag: list[dict], rows_nomag: list[dict]) -> list[str]:
                    f"{s['worst_rms']:.3f}, mean {s['mean_rms']:.3f} deg/s; coverage >= 0.95 on {s['coverage_ok']} of "
                    f"{s['n']} walks; NEES median {s['median_nees']:.1f}; {s['published']:.0%} of walk-axes published "
                    f"at the end, {s['false_publish']:.1%} of epochs publish an axis > 0.2 deg/s off.")
+    return out
+
+
+def holdout_lines(rows_mag: list[dict], rows_nomag: list[dict]) -> list[str]:
+    """Markdown bullets: the summary of the held-out seeds, per block of 6 seeds."""
+    out = []
+    for rows, mag in ((rows_mag, "with the magnetometer"), (rows_nomag, "without")):
+        seeds = sorted({r["seed"] for r in rows})
+        parts = []
+        for i in range(0, len(seeds), 6):
+            block = set(seeds[i:i + 6])
+            s = summary([r for r in rows if r["seed"] in block])
+            parts.append(f"seeds {min(block)}-{max(block)}: coverage >= 0.95 on {s['coverage_ok']}/{s['n']}, "
+                         f"{s['axes_over_60s']}/{3 * s['n']} late, false publishes {s['false_publish']:.1%}")
+        out.append(f"- other seeds, {mag}: " + "; ".join(parts) + ".")
     return out
 
 
