@@ -328,6 +328,30 @@ def test_without_a_magnetometer_the_vertical_axis_says_not_yet_calibrated():
             assert sig[i] < 0.5 and sig[i] < 0.25 * sig[vertical].min(), (i, sig)
 
 
+def test_a_pause_does_not_make_the_vertical_axis_confident_when_accel_scale_is_learnt():
+    """Hard simulator, dangling seed 1, no magnetometer: the accelerometer's scale errors (0.5-2 %)
+    project into the tilt differently in a new pose. Left out of the model, the pauses (33-37 s,
+    74-79 s) read that tilt jump as vertical-axis (y) gyro bias: measured 2.6-3.1 sigma off from
+    40 s on. Learnt, the error stays within 2 sigma while walking."""
+    from estimator.sim import simulate_walk
+    from estimator.sim.realism import Realism
+
+    w = simulate_walk("dangling", 150.0, 1, realism=Realism.hard(), final_static_s=10.0)
+    inj = np.array((3.0, -3.0, 3.0)) * DEG
+    z = {}
+    for mode in ("learn", "off"):
+        out = run_calibrator(w.t_s, w.gyro_rad_s + inj, w.accel_m_s2, None,
+                             CalibratorConfig(use_mag=False, accel_scale=mode))
+        t = np.array([o.t_s for o in out])
+        keep = (t > w.t_s[0] + 40.0) & (t < w.static_start_s)
+        truth = np.interp(t[keep], w.t_s, w.gyro_bias_rad_s[:, 1]) + inj[1]
+        err = np.array([o.gyro_bias_rad_s[1] for o in out])[keep] - truth
+        sig = np.array([o.gyro_bias_sigma_rad_s[1] for o in out])[keep]
+        z[mode] = np.abs(err) / sig
+    assert np.quantile(z["learn"], 0.95) < 2.0, np.quantile(z["learn"], 0.95)
+    assert np.median(z["off"]) > 2.5, np.median(z["off"])  # the failure this guards against
+
+
 def test_triad_alignment_recovers_the_attitude():
     from estimator.alignment import align_triad, level_only
     from estimator.rotation import dcm_from_euler_zyx, euler_zyx_from_dcm
