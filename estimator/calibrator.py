@@ -110,6 +110,17 @@ class CalibratorConfig:
     # the rest unchanged. k = 3 breaks one ear walk (the head turns without the walker): 1.4 % false
     # publishes on seeds 1-6
     v_walk_turn_deadband_k: float = 2.0
+    # Without a magnetometer the bias along the vertical is observable only through small changes of
+    # the device's pose (a pause, a new grip: 3 deg on the hard simulator's backpack seed 18, where a
+    # 5 s pause took that sigma from 1.2 to 0.6 deg/s with the error 3.4 off), and whatever the model
+    # leaves out then passes for information. A random walk along the body's down axis keeps it
+    # uncertain. Measured on the hard simulator without a magnetometer, 0 / 0.05 / 0.1 / 0.2 deg/s/
+    # sqrt(s), seeds 1-6 | 7-12 | 13-18: false publishes 0.0 | 1.1 | 3.7 -> 0.0 | 0.4 | 1.5 -> 0.0 | 0.0
+    # | 0.0 -> 0.0 | 0.0 | 0.0 % of epochs, coverage >= 0.95 on 28 | 25 | 24 -> 30 | 28 | 27 (0.1) of 30
+    # walks, published 23 | 27 | 30 -> 12 | 14 | 19 % (0.1). Not used once a magnetometer reading has
+    # arrived: before the hard-iron fit it gave mixed results (hard sim seeds 13-18 false publishes
+    # 2.8 -> 2.1 %, seeds 1-6 0.0 -> 0.1 %; Tyrex published 77 -> 75 %)
+    no_mag_vertical_bias_rw_dps_sqrt_s: float = 0.1
     turn_rate_tau_s: float = 1.0             # averaging of the device's yaw rate (~ one stride)
     hard_iron_rw_uT_sqrt_s: float = 0.01
     field_rw_uT_sqrt_s: float = 0.02
@@ -324,6 +335,7 @@ class Calibrator:
         self.hard_iron = np.zeros(3)
         self.field_nd = np.zeros(2)
         self.mag_ready = False
+        self._mag_seen = False  # a magnetometer reading has reached the filter (and cfg.use_mag)
         P0 = np.zeros((N_STATES, N_STATES))
 
         def setd(sl, sig):
@@ -461,6 +473,8 @@ class Calibrator:
         records: list[UpdateRecord] = []
         active: list[str] = []
         mag_sample, q_at_mag = self._pending_mag or (None, None)
+        if mag_sample is not None and cfg.use_mag:
+            self._mag_seen = True
         self._pending_mag = None
         self._propagate(ep)
         ms = self.motion.evaluate()
@@ -726,6 +740,7 @@ class Calibrator:
         decouple = not cfg.heading_accel_coupling and s_head > cfg.heading_coupling_min_sigma_deg * DEG
         if self._compiled:
             self._propagate_compiled(ep, T, s_head, decouple)
+            self._vertical_bias_noise(T)
             return
         Fn = skew(ep.fn.tolist())  # integral of [f_n x] (from plain floats: faster, the same array)
         if decouple:
@@ -763,6 +778,19 @@ class Calibrator:
         P = Phi @ self.kf.P @ Phi.T
         P[self._diag] += Q
         self.kf.P = 0.5 * (P + P.T)
+        self._vertical_bias_noise(T)
+
+    def _vertical_bias_noise(self, T: float) -> None:
+        """Without a magnetometer: a random walk of the bias along the body's down axis (d d^T), so
+        that the axis no walk can observe without a heading reference stays uncertain (see
+        ``CalibratorConfig.no_mag_vertical_bias_rw_dps_sqrt_s``)."""
+        q = self.cfg.no_mag_vertical_bias_rw_dps_sqrt_s
+        if q <= 0.0 or self._mag_seen:
+            return
+        w, x, y, z = self.q_nb
+        d = np.array([2.0 * (x * z - w * y), 2.0 * (y * z + w * x), 1.0 - 2.0 * (x * x + y * y)])  # C_nb's row 3
+        bg = SL.gyro_bias
+        self.kf.P[bg, bg] += (q * DEG) ** 2 * T * np.outer(d, d)
 
     def _turn_walk(self, T: float):
         """v_walk turns with the walker: v <- Rz(yaw_rate T) v (applied here), the yaw rate less

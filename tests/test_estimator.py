@@ -332,7 +332,8 @@ def test_a_pause_does_not_make_the_vertical_axis_confident_when_accel_scale_is_l
     """Hard simulator, dangling seed 1, no magnetometer: the accelerometer's scale errors (0.5-2 %)
     project into the tilt differently in a new pose. Left out of the model, the pauses (33-37 s,
     74-79 s) read that tilt jump as vertical-axis (y) gyro bias: measured 2.6-3.1 sigma off from
-    40 s on. Learnt, the error stays within 2 sigma while walking."""
+    40 s on. Learnt, the error stays within 2 sigma while walking. (Without the vertical random walk
+    that hides this when there is no magnetometer.)"""
     from estimator.sim import simulate_walk
     from estimator.sim.realism import Realism
 
@@ -341,7 +342,7 @@ def test_a_pause_does_not_make_the_vertical_axis_confident_when_accel_scale_is_l
     z = {}
     for mode in ("learn", "off"):
         out = run_calibrator(w.t_s, w.gyro_rad_s + inj, w.accel_m_s2, None,
-                             CalibratorConfig(use_mag=False, accel_scale=mode))
+                             CalibratorConfig(use_mag=False, accel_scale=mode, no_mag_vertical_bias_rw_dps_sqrt_s=0.0))
         t = np.array([o.t_s for o in out])
         keep = (t > w.t_s[0] + 40.0) & (t < w.static_start_s)
         truth = np.interp(t[keep], w.t_s, w.gyro_bias_rad_s[:, 1]) + inj[1]
@@ -350,6 +351,31 @@ def test_a_pause_does_not_make_the_vertical_axis_confident_when_accel_scale_is_l
         z[mode] = np.abs(err) / sig
     assert np.quantile(z["learn"], 0.95) < 2.0, np.quantile(z["learn"], 0.95)
     assert np.median(z["off"]) > 2.5, np.median(z["off"])  # the failure this guards against
+
+
+def test_without_a_magnetometer_no_axis_is_published_confidently_wrong():
+    """Hard simulator, backpack seed 18, no magnetometer: without the random walk along the body's
+    down axis, the vertical bias became confident while 3.4 deg/s off, and the z axis (horizontal,
+    but 0.1-0.2 along the vertical) was published 0.4-0.5 deg/s off from 61 s on."""
+    from estimator.sim import simulate_walk
+    from estimator.sim.realism import Realism
+
+    w = simulate_walk("backpack", 150.0, 18, realism=Realism.hard(), final_static_s=10.0)
+    inj = np.array((3.0, -3.0, 3.0)) * DEG
+    false_epochs = {}
+    for q in (CalibratorConfig().no_mag_vertical_bias_rw_dps_sqrt_s, 0.0):
+        assert q >= 0.0
+        out = run_calibrator(w.t_s, w.gyro_rad_s + inj, w.accel_m_s2, None,
+                             CalibratorConfig(use_mag=False, no_mag_vertical_bias_rw_dps_sqrt_s=q))
+        t = np.array([o.t_s for o in out])
+        walk = t < w.static_start_s
+        truth = np.column_stack([np.interp(t, w.t_s, w.gyro_bias_rad_s[:, i]) for i in range(3)]) + inj
+        off = np.abs(np.array([o.published_bias_rad_s for o in out]) - truth) > 0.2 * DEG
+        pub = np.array([o.published for o in out])
+        false_epochs[q] = int((pub & off)[walk].any(axis=1).sum())
+    default, none = false_epochs.values()
+    assert default == 0, false_epochs
+    assert none > 100, false_epochs  # the failure this guards against
 
 
 def test_triad_alignment_recovers_the_attitude():
