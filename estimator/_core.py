@@ -181,6 +181,15 @@ class Workspace:
         self.__dict__.update(state)
         self._pointers()
 
+    def _load(self, bg, sg, ba, sa, q_nb, v_n, r_n, last_t) -> None:
+        """The sensor corrections into ``par`` and the navigation state into ``st`` (``epoch``, ``epochs``)."""
+        par = self.par
+        par[0:3] = bg
+        par[3:6] = sg
+        par[6:9] = ba
+        par[9:12] = sa
+        self.st[:] = (*q_nb, *v_n, *r_n, last_t)
+
     def epoch(self, blk: np.ndarray, bg, sg, ba, sa, q_nb, v_n, r_n, last_t: float, v_sum: np.ndarray,
               v_sq: np.ndarray):
         """``mechanize`` over one output epoch, the integrals added into ``acc`` and the velocity
@@ -197,12 +206,7 @@ class Workspace:
         if n > self.gaps.shape[0]:
             self.gaps = np.empty(n)
             self._p["gaps"] = self._ffi.from_buffer("double[]", self.gaps)
-        par = self.par
-        par[0:3] = bg
-        par[3:6] = sg
-        par[6:9] = ba
-        par[9:12] = sa
-        self.st[:] = (*q_nb, *v_n, *r_n, last_t)
+        self._load(bg, sg, ba, sa, q_nb, v_n, r_n, last_t)
         p = self._p
         fb = self._ffi.from_buffer
         n_gaps = self._lib.gc_epoch(fb("double[]", blk), n, p["par"], p["st"], p["out"], p["gaps"], p["acc"],
@@ -249,12 +253,7 @@ class Workspace:
         if max_ep > self.ep.shape[0]:
             self.ep = np.empty((max_ep, 13))
             self._p["ep"] = self._ffi.from_buffer("double[]", self.ep)
-        par = self.par
-        par[0:3] = bg
-        par[3:6] = sg
-        par[6:9] = ba
-        par[9:12] = sa
-        self.st[:] = (*q_nb, *v_n, *r_n, last_t)
+        self._load(bg, sg, ba, sa, q_nb, v_n, r_n, last_t)
         ctl = self.ctl
         ctl[0] = 1 if self.first else 0
         ctl[1] = end

@@ -780,6 +780,11 @@ class Calibrator:
         self.kf.P = 0.5 * (P + P.T)
         self._vertical_bias_noise(T)
 
+    def _down_b(self) -> tuple[float, float, float]:
+        """The down axis in the body frame: quat_to_dcm(q_nb)'s last row, in plain floats."""
+        w, x, y, z = self.q_nb
+        return 2.0 * (x * z - w * y), 2.0 * (y * z + w * x), 1.0 - 2.0 * (x * x + y * y)
+
     def _vertical_bias_noise(self, T: float) -> None:
         """Without a magnetometer: a random walk of the bias along the body's down axis (d d^T), so
         that the axis no walk can observe without a heading reference stays uncertain (see
@@ -787,8 +792,7 @@ class Calibrator:
         q = self.cfg.no_mag_vertical_bias_rw_dps_sqrt_s
         if q <= 0.0 or self._mag_seen:
             return
-        w, x, y, z = self.q_nb
-        d = np.array([2.0 * (x * z - w * y), 2.0 * (y * z + w * x), 1.0 - 2.0 * (x * x + y * y)])  # C_nb's row 3
+        d = np.array(self._down_b())
         bg = SL.gyro_bias
         self.kf.P[bg, bg] += (q * DEG) ** 2 * T * np.outer(d, d)
 
@@ -802,8 +806,7 @@ class Calibrator:
             # the yaw rate carries the vertical-axis bias error: below k sigma of it, no turn is known
             # plain floats, quat_to_dcm's last row (the down axis in the body) and d^T P d written out:
             # 2.6 us against 8.5 us for quat_to_dcm and numpy's quadratic form, once per filter epoch
-            w, x, y, z = self.q_nb
-            d0, d1, d2 = 2.0 * (x * z - w * y), 2.0 * (y * z + w * x), 1.0 - 2.0 * (x * x + y * y)
+            d0, d1, d2 = self._down_b()
             i = SL.gyro_bias.start
             (p00, p01, p02), (p10, p11, p12), (p20, p21, p22) = self.kf.P[i:i + 3, i:i + 3].tolist()
             var = (d0 * (p00 * d0 + p01 * d1 + p02 * d2) + d1 * (p10 * d0 + p11 * d1 + p12 * d2)

@@ -154,6 +154,24 @@ int gc_mechanize(const double *blk, int n, const double *par, double *st, double
  * B = A Phi^T computed as its transpose Bt = Phi A^T, so that both products run along contiguous rows
  * (the same sums, element by element, as B[i][j] = sum_k A[i][k] Phi[j][k]; 6.6 -> 4.9 us at n = 32).
  * work: n*n (A, then Bt) + n*n (A^T) doubles; idx: n*n ints, cnt: n ints. */
+/* Y = Phi X for a Phi whose nonzeros of row i are idx[i n .. i n + cnt[i]): each row of Y summed
+   along the contiguous rows of X (gc_propagate's two products) */
+static void sparse_rows(const double *Phi, const int *idx, const int *cnt, const double *X, int n, double *Y)
+{
+    for (int i = 0; i < n; i++) {
+        double *Yi = Y + (long)i * n;
+        for (int j = 0; j < n; j++)
+            Yi[j] = 0.0;
+        for (int c = 0; c < cnt[i]; c++) {
+            int k = idx[(long)i * n + c];
+            double f = Phi[(long)i * n + k];
+            const double *Xk = X + (long)k * n;
+            for (int j = 0; j < n; j++)
+                Yi[j] += f * Xk[j];
+        }
+    }
+}
+
 void gc_propagate(const double *P, const double *Phi, const double *Q, int n, double *Pout,
                   double *work, int *idx, int *cnt)
 {
@@ -165,33 +183,11 @@ void gc_propagate(const double *P, const double *Phi, const double *Q, int n, do
                 idx[(long)i * n + c++] = k;
         cnt[i] = c;
     }
-    for (int i = 0; i < n; i++) {
-        double *Ai = A + (long)i * n;
-        for (int j = 0; j < n; j++)
-            Ai[j] = 0.0;
-        for (int c = 0; c < cnt[i]; c++) {
-            int k = idx[(long)i * n + c];
-            double f = Phi[(long)i * n + k];
-            const double *Pk = P + (long)k * n;
-            for (int j = 0; j < n; j++)
-                Ai[j] += f * Pk[j];
-        }
-    }
+    sparse_rows(Phi, idx, cnt, P, n, A);  /* A = Phi P */
     for (int i = 0; i < n; i++)
         for (int j = 0; j < n; j++)
             At[(long)j * n + i] = A[(long)i * n + j];
-    for (int j = 0; j < n; j++) {  /* Bt[j][i] = B[i][j] = sum_k Phi[j][k] A[i][k] (A is overwritten: At holds it) */
-        double *Btj = Bt + (long)j * n;
-        for (int i = 0; i < n; i++)
-            Btj[i] = 0.0;
-        for (int c = 0; c < cnt[j]; c++) {
-            int k = idx[(long)j * n + c];
-            double f = Phi[(long)j * n + k];
-            const double *Atk = At + (long)k * n;
-            for (int i = 0; i < n; i++)
-                Btj[i] += Atk[i] * f;
-        }
-    }
+    sparse_rows(Phi, idx, cnt, At, n, Bt);  /* Bt[j][i] = B[i][j] = sum_k Phi[j][k] A[i][k] (A is overwritten: At holds it) */
     for (int i = 0; i < n; i++)
         Bt[(long)i * n + i] += Q[i];
     for (int i = 0; i < n; i++) {
