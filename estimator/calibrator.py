@@ -914,10 +914,21 @@ class Calibrator:
             P[iD, iD] = 3.0**2 + fit.field_down_sigma_uT**2
             P[SL.mag_hard_iron, iD] = fit.cov_h_down_uT2
             P[iD, SL.mag_hard_iron] = fit.cov_h_down_uT2
+        # The new reference's heading error (20 deg, 1 sigma) is one rotation of every n-frame vector
+        # that was turned to it: psi_D about down, so dv = psi_D (-v_E, v_N, 0) for the velocity, the
+        # position, v_walk and the clone; the old heading and its correlations are forgotten.
+        # Measured against forgetting only the heading (Tyrex 20 walks): median RMS 0.054 -> 0.053,
+        # worst 0.250 -> 0.239 deg/s, axes later than 60 s 9 -> 8; hard simulator (seeds 1-24) the
+        # same within noise
         iz = SL.att.start + 2
+        J = np.zeros(N_STATES)
+        for sl, vec in ((SL.vel, self.v_n), (SL.pos, self.r_n), (SL.v_walk, self.v_walk), (SL.r_clone, self.r_clone)):
+            J[sl.start] = -vec[1]
+            J[sl.start + 1] = vec[0]
+        J[iz] = 1.0
         P[iz, :] = 0.0
         P[:, iz] = 0.0
-        P[iz, iz] = (20 * DEG) ** 2
+        P += (20 * DEG) ** 2 * np.outer(J, J)
         self.kf.consider[SL.mag_hard_iron] = False
         self.kf.consider[SL.mag_field] = False
         self.mag_ready = True

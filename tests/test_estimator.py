@@ -534,3 +534,33 @@ def test_hard_iron_fit_with_attitude_diversity_fits_the_dip_from_the_data():
     fit = col.fit()
     assert fit is not None and fit.field_down_sigma_uT is None
     assert np.allclose(fit.hard_iron_uT, h, atol=1.0) and abs(fit.field_down_uT - m_n[2]) < 1.0
+
+
+def test_a_new_heading_reference_turns_velocity_position_and_walk_velocity_with_its_error():
+    """init_mag re-references the heading to magnetic north: its error (20 deg) rotates every n-frame
+    vector turned with it, so velocity, position, v_walk and the clone get psi_D (-v_E, v_N, 0) as
+    their covariance with the heading (a walker at 1.3 m/s: 0.45 m/s of velocity error)."""
+    from estimator.magcal import HardIronFit
+
+    t, gyro, accel = static_arrays(1.0)
+    cal = Calibrator(CalibratorConfig())
+    cal.push(t, gyro, accel)
+    cal.v_n = [1.0, 0.5, 0.0]
+    cal.r_n = [12.0, -3.0, 0.0]
+    cal.v_walk = np.array([1.1, 0.4, 0.0])
+    cal.r_clone = np.array([11.0, -3.5, 0.0])
+    P_before = cal.kf.P.copy()
+    fit = HardIronFit(np.array([10.0, -5.0, 30.0]), np.eye(3), 47.0, 40.0, 1.0, 60)
+    C_nb = quat_to_dcm(cal.q_nb)
+    m_b = C_nb.T @ np.array([15.0, 18.0, 40.0]) + fit.hard_iron_uT  # 50 deg off the current north
+    cal.init_mag(fit, m_b, C_nb)
+    P, iz, s2 = cal.kf.P, SL.att.start + 2, (20 * DEG) ** 2
+    assert P[iz, iz] == pytest.approx(s2)
+    for sl, vec in ((SL.vel, cal.v_n), (SL.pos, cal.r_n), (SL.v_walk, cal.v_walk), (SL.r_clone, cal.r_clone)):
+        assert abs(vec[1]) > 0.1  # the rotation to the new north has moved them: east components
+        assert P[sl.start, iz] == pytest.approx(-vec[1] * s2)
+        assert P[sl.start + 1, iz] == pytest.approx(vec[0] * s2)
+        assert P[sl.start + 2, iz] == 0.0
+    i = SL.vel.start + 1
+    assert P[i, i] > P_before[i, i] + 0.9 * s2 * cal.v_n[0] ** 2
+    assert np.all(np.linalg.eigvalsh(0.5 * (P + P.T)) > -1e-9)
