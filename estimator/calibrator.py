@@ -34,6 +34,7 @@ from .alignment import level_only
 from .earth import DEG, earth_rate_n_rad_s, normal_gravity_m_s2
 from .constraints import EpochView, Observation, default_constraints
 from .eskf import ErrorStateFilter
+from .heading_check import HeadingCheck
 from .layout import N_STATES, SL
 from .magcal import HardIronCollector
 from .motion import MotionDetector
@@ -174,6 +175,21 @@ class CalibratorConfig:
     mag_persist_alpha: float = 0.3          # EMA weight of the normalised heading innovation (~1 s)
     mag_persist_max: float = 1.3            # |EMA| above this (3 sigma of a white sequence): disturbed
     mag_persist_max_s: float = 3.0          # longer than this it is the filter's heading, not the field
+    # Evaluation of the vertical axis against the magnetometer over a long baseline (estimator/
+    # heading_check.py): where most readings are disturbed the filter's R is so wide that a bias
+    # made confident by small pose changes stays wrong (hard sim backpack seed 18: 3.2 deg/s off at
+    # sigma 0.2; the check read +2.7 +- 0.5). Measured (hard sim with magnetometer, seeds 7-24):
+    # false publishes 1.67 -> 1.17 % of epochs holding the axes back, -> 0.53 % also widening the
+    # sigma along down (0.73 % widening alone), lowest coverage 0.02 -> 0.16, published 79 -> 77 %;
+    # seeds 1-6, without a magnetometer, and the 20 Tyrex walks unchanged. One independent value
+    # per 10 s of the window: with 5 s, Thibaud Dist Texting read +0.53 +- 0.14 deg/s with the truth
+    # at -0.1 (a field that changes slowly along the loop; the walker turning one way all along, so
+    # a scale error looks like bias) and its z RMS went 0.086 -> 0.141; with 15 s, 0.81 % on the
+    # sim. Window 30 / 60 s: 0.68 / 1.58 % (30 s: Tyrex worst RMS 0.239 -> 0.353); k = 2: Tyrex worst 0.337
+    heading_check_window_s: float = 40.0
+    heading_check_max_dps: float = 0.15
+    heading_check_k: float = 3.0
+    heading_check_corr_s: float = 10.0
     # evaluation before publishing
     publish_sigma_dps: float = 0.067          # 3 sigma within 0.2 deg/s
     publish_stable_s: float = 20.0
@@ -378,6 +394,8 @@ class Calibrator:
         self._v_n = 0
         self.window_velocity_std_m_s = 0.5
         self._nis_ema = 1.0
+        self.heading_check = HeadingCheck(cfg.heading_check_window_s, corr_s=cfg.heading_check_corr_s)
+        self._heading_hold: tuple[bool, bool, bool] | None = None  # axes the heading check holds back
         self._published = [False, False, False]
         self._bias_hist: collections.deque = collections.deque()
         self._published_bias = list(NAN3)
@@ -477,6 +495,8 @@ class Calibrator:
             self._mag_seen = True
         self._pending_mag = None
         self._propagate(ep)
+        if self.mag_ready and ep.dt > 0:
+            self.heading_check.advance(ep.dt, self.bg.tolist(), self._down_b())
         ms = self.motion.evaluate()
         self._last_motion = ms
         C_nb = quat_to_dcm(self.q_nb)
@@ -503,6 +523,7 @@ class Calibrator:
                 continue
             c.after(self, view, self._apply(c.name, obs, t_end, records, active))
         state = ms.state
+        self._check_heading(t_end)
 
         # ---- evaluation and publishing ------------------------------------------------------
         bg_sig = self.kf.sigma(SL.gyro_bias)
@@ -540,11 +561,40 @@ class Calibrator:
         # pulled in by a late magnetometer drags the axes that share the tilt with it)
         if any(sig < 0.5 * DEG and mv > 3.0 * sig for sig, mv in zip(sigma, moved)):
             return
+        hold = self._heading_hold
         for ax in range(3):
             sig = sigma[ax]
+            if hold is not None and hold[ax]:
+                continue
             if sig < cfg.publish_sigma_dps * DEG and moved[ax] < cfg.publish_stable_k * sig:
                 self._published[ax] = True
                 self._published_bias[ax] = bg[ax]
+
+    def _check_heading(self, t_s: float) -> None:
+        """Evaluation of the vertical axis against the magnetometer (estimator/heading_check.py).
+        When the bias along down is contradicted (off by more than heading_check_k sigma of the check
+        and more than heading_check_max_dps), the filter is made that uncertain along down again, so
+        the magnetometer can pull it in, and the axes it would move by more than heading_check_max_dps
+        are held back from publishing while the contradiction stands."""
+        self._heading_hold = None
+        if not self.mag_ready:
+            return
+        res = self.heading_check.evaluate(t_s, self.bg)
+        if res is None:
+            return
+        cfg = self.cfg
+        err, sig = res
+        lim = cfg.heading_check_max_dps * DEG
+        if abs(err) <= cfg.heading_check_k * sig or abs(err) <= lim:
+            return
+        d = self._down_b()
+        self._heading_hold = (abs(d[0] * err) > lim, abs(d[1] * err) > lim, abs(d[2] * err) > lim)
+        dv = np.array(d)
+        bg = SL.gyro_bias
+        var = float(dv @ self.kf.P[bg, bg] @ dv)
+        if err * err > 9.0 * var:
+            self._slow_out = None
+            self.kf.P[bg, bg] += (err * err - var) * np.outer(dv, dv)
 
     def _apply(self, name: str, obs: Observation, t_s: float, records: list, active: list) -> bool:
         """Gate, update, record and inject one observation; True when it was accepted."""
@@ -932,12 +982,14 @@ class Calibrator:
         self.kf.consider[SL.mag_hard_iron] = False
         self.kf.consider[SL.mag_field] = False
         self.mag_ready = True
+        self.heading_check.reset()
 
     def drop_mag(self, t_s: float) -> None:
         """Forget the field model (persistently refused) and learn the hard iron again."""
         self._records.append(UpdateRecord(t_s, "mag", (), (), math.nan, 0, (), False,
                                     "mag model dropped: persistently rejected, relearning hard iron"))
         self.mag_ready = False
+        self.heading_check.reset()
         self.mag_collector.clear()
         self.kf.reset_block(SL.mag_hard_iron, np.zeros((3, 3)))
         self.kf.reset_block(SL.mag_field, np.zeros((2, 2)))
@@ -976,6 +1028,7 @@ class Calibrator:
         if self.mag_ready:
             self.hard_iron = self.hard_iron + dx[SL.mag_hard_iron]
             self.field_nd = self.field_nd + dx[SL.mag_field]
+            self.heading_check.correct(float(dx[SL.att.start + 2]))
 
 
 def run_calibrator(t_s, gyro_rad_s, accel_m_s2, mag_uT=None, config: CalibratorConfig | None = None,

@@ -311,10 +311,11 @@ class Magnetometer(Constraint):
         if disturbed:
             return Observation(z, H, np.full(3, sig**2), innovation_var=(math.nan,) * 3,
                                reject=f"mag disturbed: |B| off by {d_norm:.1f} uT, dip by {d_dip:.1f} uT")
-        if cfg.mag_mode != "heading":
-            return Observation(z, H, np.full(3, sig**2))
         # keep only the component that a heading error creates: east in the nav frame
         zn = C_nb @ z
+        cal.heading_check.observe(t_s, -float(zn[1]) / max(B_N, 1e-6))  # zn[1] = -B_N psi_D
+        if cfg.mag_mode != "heading":
+            return Observation(z, H, np.full(3, sig**2))
         Hn = C_nb @ H
         # persistence: a white innovation sequence has a zero-mean EMA of z / sqrt(S) with variance
         # a / (2 - a); a field rotated horizontally by a local disturbance keeps norm and dip but

@@ -564,3 +564,54 @@ def test_a_new_heading_reference_turns_velocity_position_and_walk_velocity_with_
     i = SL.vel.start + 1
     assert P[i, i] > P_before[i, i] + 0.9 * s2 * cal.v_n[0] ** 2
     assert np.all(np.linalg.eigvalsh(0.5 * (P + P.T)) > -1e-9)
+
+
+def test_heading_check_reads_a_bias_error_along_down_through_brief_disturbances():
+    """The long-baseline check: the magnetometer's heading against the gyro's with today's bias. A
+    bias 1 deg/s off along down turns them apart at 1 deg/s; disturbances walked past (20 deg for a
+    few seconds) and reading noise do not hide it, and with the right bias there is no contradiction."""
+    from estimator.heading_check import HeadingCheck
+
+    rng = np.random.default_rng(5)
+    down_b = (0.0, 0.0, 1.0)
+    b_true = np.array([0.0, 0.0, 1.0]) * DEG
+    for b_est, expect in ((np.zeros(3), 1.0), (b_true, 0.0)):
+        chk = HeadingCheck(40.0)
+        psi_true = psi_est = 0.0
+        res = None
+        for k in range(400):  # 120 s of filter epochs at 3.3 Hz
+            t, dt = 0.3 * k, 0.3
+            psi_est += (b_true - b_est)[2] * dt  # the filter's heading drifts by the bias error
+            chk.advance(dt, b_est.tolist(), down_b)
+            bump = 20 * DEG if (k // 30) % 4 == 1 and k % 30 < 12 else 0.0  # 3.6 s every 36 s
+            chk.observe(t, psi_true - psi_est + bump + rng.normal(0.0, 3 * DEG))
+            res = chk.evaluate(t, b_est) or res
+        err, sig = res
+        assert abs(err / DEG - expect) < 0.15 and sig < 0.15 * DEG, (err / DEG, sig / DEG)
+        if expect == 0.0:
+            assert abs(err) < 3.0 * sig
+
+
+def test_the_heading_check_keeps_a_disturbed_walk_from_publishing_a_confidently_wrong_axis():
+    """Hard simulator, backpack seed 18 with the magnetometer: two of every three readings near the
+    path are disturbed, the filter's R is wide, and the vertical bias stayed 3.2 deg/s off at a sigma
+    of 0.2 while the z axis (0.1 along down) was published 0.4 deg/s off. The check reads the error
+    from the heading's drift against the magnetometer, widens that sigma and holds the axes back."""
+    from estimator.sim import simulate_walk
+    from estimator.sim.realism import Realism
+
+    w = simulate_walk("backpack", 150.0, 18, realism=Realism.hard(), final_static_s=10.0)
+    inj = np.array((3.0, -3.0, 3.0)) * DEG
+    false_epochs = {}
+    for window in (CalibratorConfig().heading_check_window_s, 0.0):
+        out = run_calibrator(w.t_s, w.gyro_rad_s + inj, w.accel_m_s2, w.mag_uT,
+                             CalibratorConfig(heading_check_window_s=window))
+        t = np.array([o.t_s for o in out])
+        walk = t < w.static_start_s
+        truth = np.column_stack([np.interp(t, w.t_s, w.gyro_bias_rad_s[:, i]) for i in range(3)]) + inj
+        off = np.abs(np.array([o.published_bias_rad_s for o in out]) - truth) > 0.2 * DEG
+        pub = np.array([o.published for o in out])
+        false_epochs[window] = int((pub & off)[walk].any(axis=1).sum())
+    default, none = false_epochs.values()
+    assert default == 0, false_epochs
+    assert none > 300, false_epochs
