@@ -185,7 +185,8 @@ class CalibratorConfig:
     # per 10 s of the window: with 5 s, Thibaud Dist Texting read +0.53 +- 0.14 deg/s with the truth
     # at -0.1 (a field that changes slowly along the loop; the walker turning one way all along, so
     # a scale error looks like bias) and its z RMS went 0.086 -> 0.141; with 15 s, 0.81 % on the
-    # sim. Window 30 / 60 s: 0.68 / 1.58 % (30 s: Tyrex worst RMS 0.239 -> 0.353); k = 2: Tyrex worst 0.337
+    # sim. Window 30 / 60 s: 0.89 / 1.71 % (Tyrex unchanged); k = 2: 0.53 %, Tyrex median RMS 0.053 ->
+    # 0.055, published 77 -> 75 %, one more axis later than 60 s
     heading_check_window_s: float = 40.0
     heading_check_max_dps: float = 0.15
     heading_check_k: float = 3.0
