@@ -154,7 +154,14 @@ class CalibratorConfig:
     accel_when_dynamic: bool = True
     mag_sigma_uT: float = 3.0
     mag_max_dev: float = 0.25               # refuse when |B| or the dip is off by more than this share
-    mag_fit_max_residual_uT: float = 4.0    # hard-iron fit: residual of the kept samples
+    # hard-iron fit: RMS residual of the kept samples. The horizontal-sigma gate below is what guards
+    # the fit (the residual enters its covariance); on walks past magnets the dipoles' tails and the
+    # 20-40 ms lag at a swinging arm's rates leave 5-8 uT in the kept samples, and at 4 uT the fit
+    # never came on 6 of the 30 hard-sim walks (dangling: 4 of 6). Measured: Tyrex 20 walks unchanged
+    # (every fit there passed at 4 uT); hard sim with magnetometer seeds 1-6: published 64 -> 69 %,
+    # coverage 29/30, no false publish; seeds 7-24: false publishes 0.53 -> 0.53 %, 95 -> 94 of 270
+    # axes late. 8 uT: lowest coverage 0.83 -> 0.53 on seeds 1-6
+    mag_fit_max_residual_uT: float = 6.0
     # hard-iron fit: its covariance adds a block jackknife over time (4 blocks) to the least-squares
     # one, which treats the pairs as independent though soft iron, the field along the path and the
     # tilt error make them correlated (hard simulator: first fits 1.5-8 uT off horizontally while
