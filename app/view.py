@@ -70,6 +70,7 @@ CONSTRAINT_LABELS = {
 
 OBS_WINDOW_S = 30.0   # an axis whose sigma did not shrink over this (device time) is not observable
 OBS_SHRINK = 0.05     # ... by at least this fraction
+HEADING_VERDICT_S = 4.0  # a heading-check contradiction holds axes until the next check (every 3 s)
 FULL_VIEW_S = 10.0    # the bias plot shows everything (sigma bands included) for the first seconds
 FULL_VIEW_SIGMA_DPS = 1.0  # ... and while any sigma is above this (start, after a reset)
 ZOOM_TAIL_S = 30.0    # then it zooms to the estimates of the last seconds
@@ -182,6 +183,7 @@ class ViewModel:
         self._link: collections.deque = collections.deque(maxlen=64)  # (host s, samples, dropped + CRC)
         self._link_samples, self._link_new_s = -1, math.nan  # sample count and when it last grew
         self.last_record: dict[str, Any] = {}   # constraint -> last UpdateRecord
+        self.heading_verdict: Any = None  # the last "heading_check" record (a contradiction)
         self.counts: dict[str, list[int]] = {c: [0, 0] for c in CONSTRAINTS}  # accepted, rejected
         self.active: tuple[str, ...] = ()  # constraints of the newest filter epoch (held between them)
 
@@ -196,6 +198,7 @@ class ViewModel:
             self.first_t_s = math.nan
             self.last_used_t.clear()
             self.last_record.clear()
+            self.heading_verdict = None
             self.counts = {c: [0, 0] for c in CONSTRAINTS}
             self.active = ()
             self._timeline.clear()
@@ -245,6 +248,8 @@ class ViewModel:
                     self.last_used_t[c] = s.t_s
             for r in s.records:
                 self.last_record[r.constraint] = r
+                if r.constraint == "heading_check":
+                    self.heading_verdict = r
                 self.counts.setdefault(r.constraint, [0, 0])[0 if r.accepted else 1] += 1
             row = (s.t_s, *s.gyro_bias_rad_s, *s.gyro_bias_sigma_rad_s)
             self._htail = row  # the newest state is always plotted, kept in the ring or not
@@ -334,7 +339,9 @@ class ViewModel:
         "calibrated", "learning", "not observable".
 
         CalibrationState carries no observability reason, so the view derives it: "calibrated" is
-        the estimator's published flag; otherwise "learning" while the sigma is below the publishing
+        the estimator's published flag; "learning" with the heading check's verdict while that check
+        holds the axis back (a "heading_check" record of the last ``HEADING_VERDICT_S``); otherwise
+        "learning" while the sigma is below the publishing
         threshold (the evaluation waits for consistent innovations), while the run is younger than
         ``OBS_WINDOW_S``, while the sigma shrank by at least ``OBS_SHRINK`` over that window, or while
         it is within twice the threshold; otherwise "not observable", with the reason
@@ -356,11 +363,17 @@ class ViewModel:
         mostly_high = bool(bins) and sum(1 for b_ in bins if b_[1] >= high) > 0.5 * len(bins)
         w, x, y, z = s.q_nb
         down = (2 * (x * z - w * y), 2 * (y * z + w * x), w * w - x * x - y * y + z * z)  # C_nb[2, :]
+        hv = self.heading_verdict
+        held = ()
+        if hv is not None and s.t_s - hv.t_s <= HEADING_VERDICT_S:
+            held = hv.reason.rpartition("holding ")[2].split()
         out = []
         for i, a in enumerate("xyz"):
             row = {"axis": a, "bias_dps": float(b[i]), "sigma_dps": float(sg[i])}
             if s.published[i]:
                 row.update(state="calibrated", why=f"published: σ < {publish_sigma_dps:g}, innovations consistent")
+            elif a in held:
+                row.update(state="learning", why="held back: " + hv.reason.partition(": ")[2].partition("; ")[0])
             elif sg[i] <= publish_sigma_dps:
                 row.update(state="learning", why=f"σ below the {publish_sigma_dps:g} target: waiting for "
                                                  "consistent innovations")

@@ -531,7 +531,7 @@ class Calibrator:
                 continue
             c.after(self, view, self._apply(c.name, obs, t_end, records, active))
         state = ms.state
-        self._check_heading(t_end)
+        self._check_heading(t_end, records)
 
         # ---- evaluation and publishing ------------------------------------------------------
         bg_sig = self.kf.sigma(SL.gyro_bias)
@@ -578,12 +578,14 @@ class Calibrator:
                 self._published[ax] = True
                 self._published_bias[ax] = bg[ax]
 
-    def _check_heading(self, t_s: float) -> None:
+    def _check_heading(self, t_s: float, records: list) -> None:
         """Evaluation of the vertical axis against the magnetometer (estimator/heading_check.py).
         When the bias along down is contradicted (off by more than heading_check_k sigma of the check
         and more than heading_check_max_dps), the filter is made that uncertain along down again, so
         the magnetometer can pull it in, and the axes it would move by more than heading_check_max_dps
-        are held back from publishing while the contradiction stands."""
+        are held back from publishing while the contradiction stands. A contradiction is recorded
+        (constraint "heading_check", not applied: innovation = the error along down in rad/s, its
+        variance the check's), once per evaluation."""
         self._heading_hold = None
         if not self.mag_ready:
             return
@@ -597,6 +599,12 @@ class Calibrator:
             return
         d = self._down_b()
         self._heading_hold = (abs(d[0] * err) > lim, abs(d[1] * err) > lim, abs(d[2] * err) > lim)
+        if self.heading_check.fresh:
+            held = " ".join(a for a, h in zip("xyz", self._heading_hold) if h) or "none"
+            records.append(UpdateRecord(
+                t_s, "heading_check", (err,), (sig * sig,), (err / sig) ** 2, 1, (), False,
+                f"heading check: over {cfg.heading_check_window_s:g} s the magnetometer puts the bias "
+                f"along down {err / DEG:+.2f} +- {sig / DEG:.2f} deg/s off; holding {held}"))
         dv = np.array(d)
         bg = SL.gyro_bias
         var = float(dv @ self.kf.P[bg, bg] @ dv)

@@ -50,6 +50,7 @@ class HeadingCheck:
         self._D = [0.0, 0.0, 0.0]
         self._next_t: float | None = None
         self._result: tuple[float, float] | None = None
+        self.fresh = False  # the last ``evaluate`` computed a new result (not a repeat)
 
     def advance(self, dt_s: float, bias_rad_s, down_b) -> None:
         """One filter epoch of propagation: the integrals of ``b . d`` and ``d``."""
@@ -77,8 +78,10 @@ class HeadingCheck:
         ``every_s``; None while the window holds too little."""
         if self.window_s <= 0.0:
             return None
+        self.fresh = False
         if self._next_t is not None and t_s < self._next_t:
             return self._result
+        self.fresh = True
         self._next_t = t_s + self.every_s
         self._result = None
         log = self._log

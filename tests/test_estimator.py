@@ -612,6 +612,13 @@ def test_the_heading_check_keeps_a_disturbed_walk_from_publishing_a_confidently_
         off = np.abs(np.array([o.published_bias_rad_s for o in out]) - truth) > 0.2 * DEG
         pub = np.array([o.published for o in out])
         false_epochs[window] = int((pub & off)[walk].any(axis=1).sum())
+        verdicts = [r for o in out for r in o.records if r.constraint == "heading_check"]
+        if window > 0.0:  # the contradiction is recorded (the view shows it), never applied
+            assert verdicts and not any(r.accepted for r in verdicts)
+            assert all("holding " in r.reason and abs(r.innovation[0]) > 3.0 * r.innovation_var[0] ** 0.5
+                       for r in verdicts)
+        else:
+            assert not verdicts
     default, none = false_epochs.values()
     assert default == 0, false_epochs
     assert none > 300, false_epochs

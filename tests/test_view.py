@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import asyncio
+import dataclasses
 import socket
 import time
 import urllib.request
@@ -225,6 +226,25 @@ def test_axis_states_from_published_and_sigma():
         m4.push(fake_state(k * 0.1, sigma=(0.08 * D,) * 3, active=("pseudo_velocity",)))
     assert all(a["state"] == "learning" and "near the 0.05" in a["why"] for a in m4.axis_states())
     assert all("high dynamics" in a["why"] for a in m3.axis_states())
+
+
+def test_axis_states_show_the_heading_checks_verdict_while_it_holds_axes_back():
+    D = np.radians(1.0)
+    m = ViewModel()
+    for k in range(400):  # 40 s walking, every sigma below the target
+        m.push(fake_state(k * 0.1, sigma=(0.04 * D,) * 3, active=("mag",)))
+    verdict = UpdateRecord(40.0, "heading_check", (0.6 * D,), ((0.1 * D) ** 2,), 36.0, 1, (), False,
+                           "heading check: over 40 s the magnetometer puts the bias along down +0.60 +- "
+                           "0.10 deg/s off; holding x z")
+    base = fake_state(40.0, sigma=(0.04 * D,) * 3, active=("mag",))
+    m.push(dataclasses.replace(base, records=base.records + (verdict,)))
+    st = {a["axis"]: a for a in m.axis_states()}
+    assert st["x"]["state"] == st["z"]["state"] == "learning"
+    assert st["x"]["why"].startswith("held back: over 40 s the magnetometer") and "+0.60" in st["z"]["why"]
+    assert "held back" not in st["y"]["why"]
+    for k in range(1, 50):  # no new verdict: after the next checks it no longer holds
+        m.push(fake_state(40.0 + 0.1 * k, sigma=(0.04 * D,) * 3, active=("mag",)))
+    assert not any("held back" in a["why"] for a in m.axis_states())
 
 
 def test_link_health_rate_drops_and_stall():
