@@ -353,26 +353,32 @@ def test_a_pause_does_not_make_the_vertical_axis_confident_when_accel_scale_is_l
     assert np.median(z["off"]) > 2.5, np.median(z["off"])  # the failure this guards against
 
 
-def test_without_a_magnetometer_no_axis_is_published_confidently_wrong():
-    """Hard simulator, backpack seed 18, no magnetometer: without the random walk along the body's
-    down axis, the vertical bias became confident while 3.4 deg/s off, and the z axis (horizontal,
-    but 0.1-0.2 along the vertical) was published 0.4-0.5 deg/s off from 61 s on."""
+def _backpack18_false_publishes(cfg: CalibratorConfig):
+    """Hard simulator, backpack seed 18, +3/-3/+3 deg/s injected: (walking epochs that publish an axis
+    more than 0.2 deg/s off, the states). The magnetometer is used when ``cfg.use_mag``."""
     from estimator.sim import simulate_walk
     from estimator.sim.realism import Realism
 
     w = simulate_walk("backpack", 150.0, 18, realism=Realism.hard(), final_static_s=10.0)
     inj = np.array((3.0, -3.0, 3.0)) * DEG
+    out = run_calibrator(w.t_s, w.gyro_rad_s + inj, w.accel_m_s2, w.mag_uT if cfg.use_mag else None, cfg)
+    t = np.array([o.t_s for o in out])
+    walk = t < w.static_start_s
+    truth = np.column_stack([np.interp(t, w.t_s, w.gyro_bias_rad_s[:, i]) for i in range(3)]) + inj
+    off = np.abs(np.array([o.published_bias_rad_s for o in out]) - truth) > 0.2 * DEG
+    pub = np.array([o.published for o in out])
+    return int((pub & off)[walk].any(axis=1).sum()), out
+
+
+def test_without_a_magnetometer_no_axis_is_published_confidently_wrong():
+    """Hard simulator, backpack seed 18, no magnetometer: without the random walk along the body's
+    down axis, the vertical bias became confident while 3.4 deg/s off, and the z axis (horizontal,
+    but 0.1-0.2 along the vertical) was published 0.4-0.5 deg/s off from 61 s on."""
     false_epochs = {}
     for q in (CalibratorConfig().no_mag_vertical_bias_rw_dps_sqrt_s, 0.0):
         assert q >= 0.0
-        out = run_calibrator(w.t_s, w.gyro_rad_s + inj, w.accel_m_s2, None,
-                             CalibratorConfig(use_mag=False, no_mag_vertical_bias_rw_dps_sqrt_s=q))
-        t = np.array([o.t_s for o in out])
-        walk = t < w.static_start_s
-        truth = np.column_stack([np.interp(t, w.t_s, w.gyro_bias_rad_s[:, i]) for i in range(3)]) + inj
-        off = np.abs(np.array([o.published_bias_rad_s for o in out]) - truth) > 0.2 * DEG
-        pub = np.array([o.published for o in out])
-        false_epochs[q] = int((pub & off)[walk].any(axis=1).sum())
+        false_epochs[q], _ = _backpack18_false_publishes(
+            CalibratorConfig(use_mag=False, no_mag_vertical_bias_rw_dps_sqrt_s=q))
     default, none = false_epochs.values()
     assert default == 0, false_epochs
     assert none > 100, false_epochs  # the failure this guards against
@@ -597,21 +603,9 @@ def test_the_heading_check_keeps_a_disturbed_walk_from_publishing_a_confidently_
     path are disturbed, the filter's R is wide, and the vertical bias stayed 3.2 deg/s off at a sigma
     of 0.2 while the z axis (0.1 along down) was published 0.4 deg/s off. The check reads the error
     from the heading's drift against the magnetometer, widens that sigma and holds the axes back."""
-    from estimator.sim import simulate_walk
-    from estimator.sim.realism import Realism
-
-    w = simulate_walk("backpack", 150.0, 18, realism=Realism.hard(), final_static_s=10.0)
-    inj = np.array((3.0, -3.0, 3.0)) * DEG
     false_epochs = {}
     for window in (CalibratorConfig().heading_check_window_s, 0.0):
-        out = run_calibrator(w.t_s, w.gyro_rad_s + inj, w.accel_m_s2, w.mag_uT,
-                             CalibratorConfig(heading_check_window_s=window))
-        t = np.array([o.t_s for o in out])
-        walk = t < w.static_start_s
-        truth = np.column_stack([np.interp(t, w.t_s, w.gyro_bias_rad_s[:, i]) for i in range(3)]) + inj
-        off = np.abs(np.array([o.published_bias_rad_s for o in out]) - truth) > 0.2 * DEG
-        pub = np.array([o.published for o in out])
-        false_epochs[window] = int((pub & off)[walk].any(axis=1).sum())
+        false_epochs[window], out = _backpack18_false_publishes(CalibratorConfig(heading_check_window_s=window))
         verdicts = [r for o in out for r in o.records if r.constraint == "heading_check"]
         if window > 0.0:  # the contradiction is recorded (the view shows it), never applied
             assert verdicts and not any(r.accepted for r in verdicts)
