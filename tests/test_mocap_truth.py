@@ -112,9 +112,14 @@ def test_truth_options_that_do_not_fit_exit_2(sim_walk, tmp_path, capsys):
 # Margin on top of the pass mark 0.10 + 2 unc (deg/s). Measured while this was written, over three
 # calibrator versions: every axis of these walks 0.02-0.16 deg/s below the mark (tightest: Jakob
 # BackPocket z, 0.154 vs 0.178), coverage 1.00, no false publish. The lead tightens it later.
+# Two walks past magnets joined later (heading check, 2026-12-22): Dist Swinging 0.091 / 0.028 /
+# 0.069 against marks of 0.18 / 0.18 / 0.16, Dist Texting 0.036 / 0.085 / 0.086 against 0.17 /
+# 0.17 / 0.14; its z is the sensitive one (the walker turns one way all along, so a scale error
+# looks like bias: changes to the stop or heading handling have put it at 0.14-0.31)
 MARGIN_DPS = 0.05
 REGRESSION_WALKS = ("Thibaud_Nexus5_NoDist_FrontPocket", "Guillaume_Nexus5_NoDist_Phoning",
-                    "Jakob_Nexus5_NoDist_BackPocket")
+                    "Jakob_Nexus5_NoDist_BackPocket", "Thibaud_Nexus5_Dist_Swinging",
+                    "Thibaud_Nexus5_Dist_Texting")
 
 
 @pytest.mark.slow
