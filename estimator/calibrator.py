@@ -36,7 +36,7 @@ from .constraints import EpochView, Observation, default_constraints
 from .eskf import ErrorStateFilter
 from .heading_check import HeadingCheck
 from .layout import N_STATES, SL
-from .magcal import HardIronCollector
+from .magcal import HardIronCollector, heading_offset_rad
 from .motion import MotionDetector
 from .rotation import dcm_to_quat, quat_from_rotvec, quat_mul, quat_normalize, quat_to_dcm, skew
 from .types import CalibrationState, UpdateRecord
@@ -179,6 +179,25 @@ class CalibratorConfig:
     # (the Dist walks), worst RMS 0.32 -> 0.24 deg/s; hard simulator: coverage 20 -> 24 of 30.
     mag_env_gain: float = 8.0
     mag_env_alpha: float = 0.02
+    # The new heading reference is taken from readings that agree, not from one: at the hard-iron
+    # fit, the heading offset (magnetic minus the filter's heading) of each reading of the last
+    # mag_settle_span_s; when all have norm and dip within mag_settle_max_dev of the fit's field and
+    # agree within mag_settle_max_spread_deg, their circular mean is the offset; else the next
+    # readings are waited for (a fit that does not settle in mag_settle_timeout_s is made again).
+    # mag_settle_span_s = 0: the reading at the fit alone (as before). Hard sim ear seed 1 with the
+    # gyro cross-axis off: one reading 53 uT disturbed set the heading 111 deg off at a 20 deg sigma,
+    # and the updates that pulled it back dragged the bias along down by 1.6 deg/s (486 epochs falsely
+    # published). Measured: hard sim with magnetometer seeds 1-24, cross-axis off: false publishes
+    # 0.30 -> 0.01 % of epochs; the benchmark's blocks (cross-axis on): seeds 1-6 coverage 29/30
+    # (lowest 0.83 -> 0.87), 39 -> 36 axes late; seeds 7-24 false publishes 0.53 -> 0.53 %, 94 -> 93
+    # late; Tyrex 20 walks: the same fits and times but two (2 and 1.5 s later), median RMS 0.053 ->
+    # 0.055, worst 0.239 -> 0.240, 59/60 within bound either way. Spread 8 deg / norm 10 %: the
+    # swinging and pocket walks wait 2-5 s (the field lags the attitude by 20-40 ms at an arm's
+    # rates), Tyrex 57/60 within bound
+    mag_settle_span_s: float = 1.0
+    mag_settle_max_spread_deg: float = 20.0
+    mag_settle_max_dev: float = 0.15
+    mag_settle_timeout_s: float = 20.0
     mag_persist_alpha: float = 0.3          # EMA weight of the normalised heading innovation (~1 s)
     mag_persist_max: float = 1.3            # |EMA| above this (3 sigma of a white sequence): disturbed
     mag_persist_max_s: float = 3.0          # longer than this it is the filter's heading, not the field
@@ -959,13 +978,15 @@ class Calibrator:
         self._v_sq[:] = 0.0
         self._v_n = 0
 
-    def init_mag(self, fit, m_b: np.ndarray, C_nb: np.ndarray) -> None:
+    def init_mag(self, fit, m_b: np.ndarray, C_nb: np.ndarray, yaw_off_rad: float | None = None) -> None:
         """Start using the magnetometer: set hard iron and field, re-reference heading to magnetic
-        north, forget the (meaningless so far) heading and its correlations."""
+        north, forget the (meaningless so far) heading and its correlations. The heading offset is
+        ``yaw_off_rad`` (the settled one, constraints.Magnetometer), else that of the reading ``m_b``
+        taken at attitude ``C_nb``."""
         self.hard_iron = fit.hard_iron_uT.copy()
-        m_n = C_nb @ (m_b - self.hard_iron)
-        yaw_off = math.atan2(m_n[1], m_n[0])
-        self._rotate_nav(-yaw_off)
+        if yaw_off_rad is None:
+            yaw_off_rad = heading_offset_rad(m_b - self.hard_iron, C_nb)
+        self._rotate_nav(-yaw_off_rad)
         B_d = fit.field_down_uT
         B_h = math.sqrt(max(fit.field_uT**2 - B_d**2, 1.0))
         self.field_nd = np.array([B_h, B_d])

@@ -16,6 +16,7 @@ names: ``layout.py``. Pure: numpy and math only.
 
 from __future__ import annotations
 
+import collections
 import math
 from dataclasses import dataclass
 
@@ -23,6 +24,7 @@ import numpy as np
 
 from .earth import DEG
 from .layout import N_STATES, SL
+from .magcal import heading_offset_rad
 from .motion import MotionStats
 from .rotation import quat_to_dcm, skew
 
@@ -256,7 +258,7 @@ class AccelLoose(Constraint):
 
 class Magnetometer(Constraint):
     """Level 2: heading (or the whole field vector) from the magnetometer, with the hard iron
-    learnt online; evaluated before use: a disturbed field (norm, dip, a heading innovation that
+    learnt online and the heading reference taken once readings agree on it; evaluated before use: a disturbed field (norm, dip, a heading innovation that
     stays one-signed) is refused; where many readings are refused, the accepted ones get a wider R
     (they are the edges of the same disturbances); a field model that the data keep refusing is
     dropped and learnt again."""
@@ -268,6 +270,9 @@ class Magnetometer(Constraint):
         self.nu_ema = 0.0
         self.persist_t0: float | None = None
         self.dist_ema = 0.0   # share of readings refused as disturbed (EMA)
+        self.pending = None   # a hard-iron fit waiting for its heading offset to settle
+        self.pending_t0 = 0.0
+        self.recent: collections.deque = collections.deque()  # (t_s, m_b, C_nb) before the model is used
 
     def reset(self) -> None:
         self.ok_ema, self.nu_ema, self.persist_t0 = 1.0, 0.0, None
@@ -280,14 +285,54 @@ class Magnetometer(Constraint):
         C_at = quat_to_dcm(ep.q_at_mag)
         if not cal.mag_ready:
             cal.mag_collector.add(ep.t_s, ep.mag_sample, C_at[2, :])
+            q = self.recent
+            q.append((ep.t_s, ep.mag_sample, C_at))
+            while q[0][0] < ep.t_s - cfg.mag_settle_span_s - 1.0:
+                q.popleft()
             # output epochs that are multiples of 10 and filter epochs coincide every 3 s
-            if cal.epoch_counter % 10 == 0:
+            if self.pending is None and cal.epoch_counter % 10 == 0:
                 fit = cal.mag_collector.fit()
-                if fit is not None:
+                if fit is not None and cfg.mag_settle_span_s <= 0:  # the reading's own heading
                     cal.init_mag(fit, ep.mag_sample, C_at)
                     self.reset()
+                elif fit is not None:
+                    self.pending, self.pending_t0 = fit, ep.t_s
+            if self.pending is not None:
+                yaw_off = self._settle(cfg, ep.t_s)
+                if yaw_off is not None:
+                    cal.init_mag(self.pending, ep.mag_sample, C_at, yaw_off)
+                    self.pending = None
+                    self.recent.clear()
+                    self.reset()
+                elif ep.t_s - self.pending_t0 > cfg.mag_settle_timeout_s:
+                    self.pending = None  # fit again from the samples collected since
             return None
         return self._observe_field(cal, ep.mag_sample, C_at, ep.t_s)
+
+    def _settle(self, cfg, t_s: float) -> float | None:
+        """The heading offset of the pending fit once the readings of the last mag_settle_span_s
+        (``self.recent``) are all undisturbed and agree on it (their circular mean), else None."""
+        fit = self.pending
+        ref = fit.field_uT
+        tol = cfg.mag_settle_max_dev * ref
+        dip_ref = fit.field_down_uT / max(ref, 1e-6)
+        yaw, t_first = [], t_s
+        for t, m_b, C_nb in self.recent:
+            if t < t_s - cfg.mag_settle_span_s:
+                continue
+            mc = m_b - fit.hard_iron_uT
+            norm = math.sqrt(mc.dot(mc))
+            dip = float(C_nb[2, :] @ mc) / max(norm, 1e-6)
+            if abs(norm - ref) > tol or abs(dip - dip_ref) * ref > tol:
+                return None  # a disturbed reading in the run
+            yaw.append(heading_offset_rad(mc, C_nb))
+            t_first = min(t_first, t)
+        if len(yaw) < 3 or t_s - t_first < 0.7 * cfg.mag_settle_span_s:
+            return None
+        yaw = np.array(yaw)
+        mean = math.atan2(float(np.sin(yaw).sum()), float(np.cos(yaw).sum()))
+        spread = np.abs((yaw - mean + math.pi) % (2 * math.pi) - math.pi).max()
+        return mean if spread <= cfg.mag_settle_max_spread_deg * DEG else None
 
     def _observe_field(self, cal, m_b, C_nb, t_s):
         cfg = cal.cfg

@@ -37,6 +37,13 @@ import numpy as np
 __all__ = ["HardIronFit", "HardIronCollector"]
 
 
+def heading_offset_rad(m_cal_b_uT: np.ndarray, C_nb: np.ndarray) -> float:
+    """Magnetic minus the filter's heading: the azimuth (rad, from the n frame's north, positive
+    towards east) of the calibrated field ``m_cal_b_uT`` seen at attitude ``C_nb``."""
+    m_n = C_nb @ m_cal_b_uT
+    return math.atan2(float(m_n[1]), float(m_n[0]))
+
+
 @dataclass(frozen=True)
 class HardIronFit:
     hard_iron_uT: np.ndarray      # (3,) b frame

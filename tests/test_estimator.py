@@ -572,6 +572,65 @@ def test_a_new_heading_reference_turns_velocity_position_and_walk_velocity_with_
     assert np.all(np.linalg.eigvalsh(0.5 * (P + P.T)) > -1e-9)
 
 
+def test_the_heading_reference_waits_for_readings_that_agree():
+    """At the hard-iron fit the new north is the circular mean of the last second's readings, once
+    all of them fit the field (norm and dip) and agree on it: one disturbed reading holds it back
+    until it has left the span, and readings that disagree by more than the spread give none."""
+    from estimator.constraints import Magnetometer
+    from estimator.magcal import HardIronFit
+
+    cfg = CalibratorConfig()
+    hard = np.array([10.0, -5.0, 30.0])
+    fit = HardIronFit(hard, np.eye(3), 47.0, 40.0, 1.0, 60)
+    B_h = math.sqrt(47.0**2 - 40.0**2)
+    C_nb = quat_to_dcm(quat_from_rotvec(0.2, -0.1, 0.7))
+
+    def reading(offset_deg, extra_n=(0.0, 0.0, 0.0)):
+        a = offset_deg * DEG
+        return C_nb.T @ (np.array([B_h * math.cos(a), B_h * math.sin(a), 40.0]) + extra_n) + hard
+
+    mag = Magnetometer()
+    mag.pending = fit
+    for k in range(10):  # 0.9 s of readings 30 +- 5 deg off, one of them 40 uT disturbed
+        mag.recent.append((0.1 * k, reading(30.0 + 5.0 * (-1) ** k, (40.0, 0.0, 0.0) if k == 4 else (0.0,) * 3), C_nb))
+    assert mag._settle(cfg, 0.9) is None
+    for k in range(10, 16):
+        mag.recent.append((0.1 * k, reading(30.0 + 5.0 * (-1) ** k), C_nb))
+    assert mag._settle(cfg, 1.5) == pytest.approx(30.0 * DEG, abs=1.0 * DEG)  # reading 4 is 1.1 s old
+    mag.recent.append((1.6, reading(30.0 + 1.5 * cfg.mag_settle_max_spread_deg), C_nb))
+    assert mag._settle(cfg, 1.6) is None
+
+
+def test_a_disturbed_reading_at_the_fit_does_not_set_the_heading():
+    """Hard simulator, ear seed 1 with the gyro cross-axis off: the hard-iron fit came while walking
+    past a magnet, and the one reading it took the heading from was 53 uT disturbed: the heading was
+    set 111 deg off at a 20 deg sigma, and the updates that pulled it back over 40 s dragged the bias
+    along down by 1.6 deg/s (486 epochs published more than 0.2 deg/s off). With the settled offset
+    the heading starts within 20 deg and no axis is published wrong."""
+    from estimator.sim import simulate_walk
+    from estimator.sim.realism import Realism
+
+    w = simulate_walk("ear", 150.0, 1, realism=Realism.hard().with_(gyro_cross_axis=(0.0, 0.0)), final_static_s=10.0)
+    inj = np.array((3.0, -3.0, 3.0)) * DEG
+    decl = math.atan2(w.mag_earth_n_uT[1], w.mag_earth_n_uT[0])
+    result = {}
+    for span in (CalibratorConfig().mag_settle_span_s, 0.0):
+        out = run_calibrator(w.t_s, w.gyro_rad_s + inj, w.accel_m_s2, w.mag_uT, CalibratorConfig(mag_settle_span_s=span))
+        k0 = next(i for i, o in enumerate(out) if o.mag_calibrated)
+        o = out[k0]
+        C_est, C_true = quat_to_dcm(np.asarray(o.q_nb)), quat_to_dcm(w.q_nb[np.searchsorted(w.t_s, o.t_s)])
+        yaw_err = math.atan2(C_est[1, 0], C_est[0, 0]) - math.atan2(C_true[1, 0], C_true[0, 0]) + decl
+        yaw_err = abs((yaw_err + math.pi) % (2 * math.pi) - math.pi) / DEG
+        t = np.array([o.t_s for o in out])
+        truth = np.column_stack([np.interp(t, w.t_s, w.gyro_bias_rad_s[:, i]) for i in range(3)]) + inj
+        off = np.abs(np.array([o.published_bias_rad_s for o in out]) - truth) > 0.2 * DEG
+        pub = np.array([o.published for o in out])
+        result[span] = (yaw_err, int((pub & off)[t < w.static_start_s].any(axis=1).sum()))
+    (yaw_settled, false_settled), (yaw_single, false_single) = result.values()
+    assert yaw_settled < 20.0 and false_settled == 0, result
+    assert yaw_single > 60.0 and false_single > 100, result
+
+
 def test_heading_check_reads_a_bias_error_along_down_through_brief_disturbances():
     """The long-baseline check: the magnetometer's heading against the gyro's with today's bias. A
     bias 1 deg/s off along down turns them apart at 1 deg/s; disturbances walked past (20 deg for a
