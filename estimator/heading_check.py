@@ -33,7 +33,7 @@ __all__ = ["HeadingCheck"]
 class HeadingCheck:
     """The long-baseline heading check; ``evaluate`` gives (bias error along down, its sigma) in rad/s."""
 
-    def __init__(self, window_s: float, *, every_s: float = 3.0, corr_s: float = 5.0, min_points: int = 30,
+    def __init__(self, window_s: float, *, every_s: float = 3.0, corr_s: float = 10.0, min_points: int = 30,
                  max_points: int = 60) -> None:
         self.window_s = window_s
         self.every_s = every_s
@@ -50,6 +50,8 @@ class HeadingCheck:
         self._D = [0.0, 0.0, 0.0]
         self._next_t: float | None = None
         self._result: tuple[float, float] | None = None
+        self._b_eval = np.zeros(3)   # the bias the result was computed for
+        self._d_mean = np.zeros(3)   # the window's mean down direction (b frame)
         self.fresh = False  # the last ``evaluate`` computed a new result (not a repeat)
 
     def advance(self, dt_s: float, bias_rad_s, down_b) -> None:
@@ -74,13 +76,17 @@ class HeadingCheck:
             self._log.popleft()
 
     def evaluate(self, t_s: float, bias_rad_s: np.ndarray) -> tuple[float, float] | None:
-        """(error of ``bias_rad_s`` along down: true - estimate, its sigma), rad/s; refreshed every
-        ``every_s``; None while the window holds too little."""
+        """(error of ``bias_rad_s`` along down: true - estimate, its sigma), rad/s; None while the
+        window holds too little. The fit is made every ``every_s``; in between, the error is carried
+        to the bias of now (the slope is linear in the bias: d slope / d b = the window's mean down)."""
         if self.window_s <= 0.0:
             return None
         self.fresh = False
         if self._next_t is not None and t_s < self._next_t:
-            return self._result
+            if self._result is None:
+                return None
+            err, sig = self._result
+            return err - float(self._d_mean @ (np.asarray(bias_rad_s, float) - self._b_eval)), sig
         self.fresh = True
         self._next_t = t_s + self.every_s
         self._result = None
@@ -101,4 +107,6 @@ class HeadingCheck:
         span = float(t[-1] - t[0])
         n_eff = max(2.0, span / self.corr_s)
         self._result = (-slope, spread * math.sqrt(12.0 / n_eff) / span)
+        self._b_eval = np.array(bias_rad_s, float)
+        self._d_mean = (a[-1, 3:6] - a[0, 3:6]) / max(float(t[-1] - t[0]), 1e-9)
         return self._result

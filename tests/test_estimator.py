@@ -641,7 +641,7 @@ def test_heading_check_reads_a_bias_error_along_down_through_brief_disturbances(
     down_b = (0.0, 0.0, 1.0)
     b_true = np.array([0.0, 0.0, 1.0]) * DEG
     for b_est, expect in ((np.zeros(3), 1.0), (b_true, 0.0)):
-        chk = HeadingCheck(40.0)
+        chk = HeadingCheck(40.0)  # one independent value per 10 s, as the calibrator's default
         psi_true = psi_est = 0.0
         res = None
         for k in range(400):  # 120 s of filter epochs at 3.3 Hz
@@ -652,9 +652,12 @@ def test_heading_check_reads_a_bias_error_along_down_through_brief_disturbances(
             chk.observe(t, psi_true - psi_est + bump + rng.normal(0.0, 3 * DEG))
             res = chk.evaluate(t, b_est) or res
         err, sig = res
-        assert abs(err / DEG - expect) < 0.15 and sig < 0.15 * DEG, (err / DEG, sig / DEG)
+        assert abs(err / DEG - expect) < 0.15 and sig < 0.2 * DEG, (err / DEG, sig / DEG)
         if expect == 0.0:
             assert abs(err) < 3.0 * sig
+        # between fits the verdict follows the bias: moved by the error along down, none is left
+        moved = b_est + np.array(down_b) * err
+        assert chk.evaluate(t + 0.3, moved) == pytest.approx((0.0, sig), abs=1e-12) and not chk.fresh
 
 
 def test_the_heading_check_keeps_a_disturbed_walk_from_publishing_a_confidently_wrong_axis():
