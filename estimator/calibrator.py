@@ -154,6 +154,21 @@ class CalibratorConfig:
     accel_when_dynamic: bool = True
     mag_sigma_uT: float = 3.0
     mag_max_dev: float = 0.25               # refuse when |B| or the dip is off by more than this share
+    # The heading reading's sigma grows by mag_dev_gain uT per uT that its norm and dip are off the
+    # learnt field. A disturbance beside the path is walked along for seconds: its readings' errors
+    # are one error, not many, and 1 uT per uT (as before) let them pass for independent heading
+    # information (hard sim pocket seed 11: a 5-6 uT tail turned the field by 12-13 deg for 12 s
+    # after the hard-iron fit, and the vertical bias became 4 sigma sure while 1.9 deg/s off; 2 uT
+    # per uT widens that sigma by a fifth and does not cure the walk: its x axis is still published
+    # 0.3 off). Measured, 1 -> 2 (1.5), with the magnetometer: hard sim seeds 7-24: coverage >= 0.95
+    # on 73 -> 78 (74) of 90, false publishes 0.53 -> 0.32 (0.33) % of epochs (backpack seed 14's
+    # z now held back, narrowly), published 78 -> 73 (77) %, 93 -> 101 (100) axes late; seeds
+    # 25-42: coverage 79 -> 81, false publishes 0.44 -> 0.32 %, published 82 -> 76 %, 82 -> 87 late;
+    # seeds 1-6: coverage 29 -> 28 of 30 (lowest 0.87 -> 0.61), published 70 -> 67 %, 36 -> 34 late,
+    # no false publish. Tyrex 20 walks: median RMS 0.055 -> 0.051 (0.052), worst 0.240 -> 0.333
+    # (0.288; Dist Phoning x, the one axis out of bound either way), published 77 -> 75 (75) %, axes
+    # later than 60 s 8 -> 7 (6), lowest coverage 0.98 -> 1.00. 3: Tyrex published 67 %
+    mag_dev_gain: float = 2.0
     # hard-iron fit: RMS residual of the kept samples. The horizontal-sigma gate below is what guards
     # the fit (the residual enters its covariance); on walks past magnets the dipoles' tails and the
     # 20-40 ms lag at a swinging arm's rates leave 5-8 uT in the kept samples, and at 4 uT the fit

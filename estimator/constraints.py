@@ -346,7 +346,7 @@ class Magnetometer(Constraint):
         dip = float(C_nb[2, :] @ mc) / max(norm, 1e-6)
         d_norm = abs(norm - ref)
         d_dip = abs(dip - cal.field_nd[1] / max(ref, 1e-6)) * ref  # a numpy scalar: so are sig and S (records)
-        sig = (cfg.mag_sigma_uT + 1.0 * d_norm + 1.0 * d_dip) * (1.0 + cfg.mag_env_gain * self.dist_ema)
+        sig = (cfg.mag_sigma_uT + cfg.mag_dev_gain * (d_norm + d_dip)) * (1.0 + cfg.mag_env_gain * self.dist_ema)
         H = np.zeros((3, N_STATES))
         H[:, SL.att] = C_nb.T @ skew((B_N, 0.0, B_D))
         H[:, SL.mag_hard_iron] = I3

@@ -619,8 +619,8 @@ def test_a_disturbed_reading_at_the_fit_does_not_set_the_heading():
         k0 = next(i for i, o in enumerate(out) if o.mag_calibrated)
         o = out[k0]
         C_est, C_true = quat_to_dcm(np.asarray(o.q_nb)), quat_to_dcm(w.q_nb[np.searchsorted(w.t_s, o.t_s)])
-        yaw_err = math.atan2(C_est[1, 0], C_est[0, 0]) - math.atan2(C_true[1, 0], C_true[0, 0]) + decl
-        yaw_err = abs((yaw_err + math.pi) % (2 * math.pi) - math.pi) / DEG
+        E = C_est @ (quat_to_dcm(quat_from_rotvec(0.0, 0.0, -decl)) @ C_true).T  # true in magnetic north
+        yaw_err = abs(math.atan2(E[1, 0] - E[0, 1], E[0, 0] + E[1, 1])) / DEG  # the rotation about down
         t = np.array([o.t_s for o in out])
         truth = np.column_stack([np.interp(t, w.t_s, w.gyro_bias_rad_s[:, i]) for i in range(3)]) + inj
         off = np.abs(np.array([o.published_bias_rad_s for o in out]) - truth) > 0.2 * DEG

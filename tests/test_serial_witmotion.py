@@ -2,6 +2,7 @@
 source against the pty emulator (emu:witmotion)."""
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -339,7 +340,10 @@ def test_firmware_that_applies_rrate_at_power_up_asks_for_a_power_cycle():
         with pytest.raises(DeviceError) as err:
             src.open()
         msg = str(err.value)
-        assert "asked 20 Hz, the module sends 10.0 Hz" in msg and "saved to flash" in msg
+        # the rate is measured from host arrival times: on a loaded machine a late first packet
+        # shortens the span (11.6 Hz seen under a parallel test run), so the figure is checked loosely
+        sent = re.search(r"asked 20 Hz, the module sends ([0-9.]+) Hz", msg)
+        assert sent and 8.0 <= float(sent.group(1)) <= 13.0 and "saved to flash" in msg, msg
         assert "power-cycle the module" in msg and "\n" not in msg
         assert emu.flash[0x03] == wm.RATE_CODES[20] and emu.rate_hz == 10
         emu.power_cycle()
