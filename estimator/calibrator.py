@@ -196,9 +196,11 @@ class CalibratorConfig:
     mag_env_alpha: float = 0.02
     # The new heading reference is taken from readings that agree, not from one: at the hard-iron
     # fit, the heading offset (magnetic minus the filter's heading) of each reading of the last
-    # mag_settle_span_s; when all have norm and dip within mag_settle_max_dev of the fit's field and
-    # agree within mag_settle_max_spread_deg, their circular mean is the offset; else the next
-    # readings are waited for (a fit that does not settle in mag_settle_timeout_s is made again).
+    # mag_settle_span_s that fit the field (norm, down and horizontal component each within
+    # mag_settle_max_dev of the fit's |B|); when at least mag_settle_min_share of the span's readings
+    # (and 3) fit and they agree within mag_settle_max_spread_deg, their circular mean is the offset;
+    # else the next readings are waited for (a fit that does not settle in mag_settle_timeout_s is
+    # made again).
     # mag_settle_span_s = 0: the reading at the fit alone (as before). Hard sim ear seed 1 with the
     # gyro cross-axis off: one reading 53 uT disturbed set the heading 111 deg off at a 20 deg sigma,
     # and the updates that pulled it back dragged the bias along down by 1.6 deg/s (486 epochs falsely
@@ -212,6 +214,14 @@ class CalibratorConfig:
     mag_settle_span_s: float = 1.0
     mag_settle_max_spread_deg: float = 20.0
     mag_settle_max_dev: float = 0.15
+    # The horizontal-component test and the share (disturbed readings left out rather than holding
+    # the whole span back) came after: hard sim dangling seed 6 with Tyrex-like near-continuous
+    # turns, a steady 34 uT disturbance reversing the horizontal field passed norm and dip and set the
+    # heading 145 deg off (its horizontal component was 14 uT off). Measured: that variant seeds 1-6
+    # false publishes 2.61 -> 1.37 %, coverage 21 -> 22/30; standard hard sim seeds 1-6 coverage
+    # 28/30, 34 -> 37 axes late, seeds 7-24 and the 20 Tyrex walks unchanged but two fit times
+    # (Guillaume FrontPocket 20.1 s, Dist Swinging 37.8 s), median 0.051, worst 0.333, 59/60
+    mag_settle_min_share: float = 0.6
     mag_settle_timeout_s: float = 20.0
     mag_persist_alpha: float = 0.3          # EMA weight of the normalised heading innovation (~1 s)
     mag_persist_max: float = 1.3            # |EMA| above this (3 sigma of a white sequence): disturbed

@@ -24,7 +24,6 @@ import numpy as np
 
 from .earth import DEG
 from .layout import N_STATES, SL
-from .magcal import heading_offset_rad
 from .motion import MotionStats
 from .rotation import quat_to_dcm, skew
 
@@ -311,23 +310,28 @@ class Magnetometer(Constraint):
 
     def _settle(self, cfg, t_s: float) -> float | None:
         """The heading offset of the pending fit once the readings of the last mag_settle_span_s
-        (``self.recent``) are all undisturbed and agree on it (their circular mean), else None."""
+        (``self.recent``) agree on it (the circular mean of those that fit the field), else None.
+        A reading fits when its norm, the down component and the horizontal component (what the
+        heading is read from) are within mag_settle_max_dev of the fit's field; at least 3 must,
+        and at least mag_settle_min_share of the span's readings."""
         fit = self.pending
         ref = fit.field_uT
         tol = cfg.mag_settle_max_dev * ref
-        dip_ref = fit.field_down_uT / max(ref, 1e-6)
-        yaw, t_first = [], t_s
+        h_ref = math.sqrt(max(ref * ref - fit.field_down_uT ** 2, 0.0))
+        yaw, t_first, n_all = [], t_s, 0
         for t, m_b, C_nb in self.recent:
             if t < t_s - cfg.mag_settle_span_s:
                 continue
+            n_all += 1
             mc = m_b - fit.hard_iron_uT
+            m_n = C_nb @ mc
             norm = math.sqrt(mc.dot(mc))
-            dip = float(C_nb[2, :] @ mc) / max(norm, 1e-6)
-            if abs(norm - ref) > tol or abs(dip - dip_ref) * ref > tol:
-                return None  # a disturbed reading in the run
-            yaw.append(heading_offset_rad(mc, C_nb))
+            h = math.hypot(float(m_n[0]), float(m_n[1]))
+            if abs(norm - ref) > tol or abs(float(m_n[2]) - fit.field_down_uT) > tol or abs(h - h_ref) > tol:
+                continue  # disturbed
+            yaw.append(math.atan2(float(m_n[1]), float(m_n[0])))
             t_first = min(t_first, t)
-        if len(yaw) < 3 or t_s - t_first < 0.7 * cfg.mag_settle_span_s:
+        if len(yaw) < 3 or len(yaw) < cfg.mag_settle_min_share * n_all or t_s - t_first < 0.7 * cfg.mag_settle_span_s:
             return None
         yaw = np.array(yaw)
         mean = math.atan2(float(np.sin(yaw).sum()), float(np.cos(yaw).sum()))

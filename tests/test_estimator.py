@@ -573,9 +573,10 @@ def test_a_new_heading_reference_turns_velocity_position_and_walk_velocity_with_
 
 
 def test_the_heading_reference_waits_for_readings_that_agree():
-    """At the hard-iron fit the new north is the circular mean of the last second's readings, once
-    all of them fit the field (norm and dip) and agree on it: one disturbed reading holds it back
-    until it has left the span, and readings that disagree by more than the spread give none."""
+    """At the hard-iron fit the new north is the circular mean of the last second's readings that
+    fit the field (norm, down and horizontal component), once at least mag_settle_min_share of them
+    do and they agree on it: disturbed readings are left out of the mean, too many of them hold it
+    back until they have left the span, and readings that disagree by more than the spread give none."""
     from estimator.constraints import Magnetometer
     from estimator.magcal import HardIronFit
 
@@ -591,14 +592,27 @@ def test_the_heading_reference_waits_for_readings_that_agree():
 
     mag = Magnetometer()
     mag.pending = fit
-    for k in range(10):  # 0.9 s of readings 30 +- 5 deg off, one of them 40 uT disturbed
-        mag.recent.append((0.1 * k, reading(30.0 + 5.0 * (-1) ** k, (40.0, 0.0, 0.0) if k == 4 else (0.0,) * 3), C_nb))
-    assert mag._settle(cfg, 0.9) is None
+    for k in range(10):  # 0.9 s of readings 30 +- 5 deg off, every other one 40 uT disturbed
+        mag.recent.append((0.1 * k, reading(30.0 + 5.0 * (-1) ** k, (40.0, 0.0, 0.0) if k % 2 else (0.0,) * 3), C_nb))
+    assert mag._settle(cfg, 0.9) is None  # only half of them fit
     for k in range(10, 16):
         mag.recent.append((0.1 * k, reading(30.0 + 5.0 * (-1) ** k), C_nb))
-    assert mag._settle(cfg, 1.5) == pytest.approx(30.0 * DEG, abs=1.0 * DEG)  # reading 4 is 1.1 s old
+    # 1.5 s: readings 5-15 in the span, 3 of 11 disturbed; the mean is of the 8 that fit (5 at 35
+    # deg, 3 at 25 deg)
+    assert mag._settle(cfg, 1.5) == pytest.approx(31.25 * DEG, abs=0.1 * DEG)
     mag.recent.append((1.6, reading(30.0 + 1.5 * cfg.mag_settle_max_spread_deg), C_nb))
     assert mag._settle(cfg, 1.6) is None
+
+    # a steady disturbance with the right norm and dip within tolerance can still turn the
+    # horizontal field: 53 uT, 34 down, so 41 uT horizontal where the fit has 25, 145 deg off
+    mag = Magnetometer()
+    mag.pending = fit
+    h = math.sqrt(53.0**2 - 34.0**2)
+    for k in range(12):
+        a = 145.0 * DEG
+        mag.recent.append((0.1 * k, C_nb.T @ np.array([h * math.cos(a), h * math.sin(a), 34.0]) + hard, C_nb))
+    assert abs(53.0 - 47.0) < cfg.mag_settle_max_dev * 47.0 and abs(34.0 - 40.0) < cfg.mag_settle_max_dev * 47.0
+    assert mag._settle(cfg, 1.1) is None
 
 
 def test_a_disturbed_reading_at_the_fit_does_not_set_the_heading():
