@@ -328,6 +328,12 @@ def test_without_a_magnetometer_the_vertical_axis_says_not_yet_calibrated():
             assert sig[i] < 0.5 and sig[i] < 0.25 * sig[vertical].min(), (i, sig)
 
 
+# The walks of the regression tests below were found on the hard simulator's earlier route: straight
+# legs of 1.5-6 s between sharp turns at 45-90 deg/s (until 2026-12-22; now near-continuous turns as
+# in the Tyrex walks). They replay that route, so that each still shows the failure it guards against.
+STRAIGHT_LEGS = {"turn_leg_s": (1.5, 6.0), "turn_rate_dps": (45.0, 90.0)}
+
+
 def test_a_pause_does_not_make_the_vertical_axis_confident_when_accel_scale_is_learnt():
     """Hard simulator, dangling seed 1, no magnetometer: the accelerometer's scale errors (0.5-2 %)
     project into the tilt differently in a new pose. Left out of the model, the pauses (33-37 s,
@@ -337,7 +343,7 @@ def test_a_pause_does_not_make_the_vertical_axis_confident_when_accel_scale_is_l
     from estimator.sim import simulate_walk
     from estimator.sim.realism import Realism
 
-    w = simulate_walk("dangling", 150.0, 1, realism=Realism.hard(), final_static_s=10.0)
+    w = simulate_walk("dangling", 150.0, 1, realism=Realism.hard().with_(**STRAIGHT_LEGS), final_static_s=10.0)
     inj = np.array((3.0, -3.0, 3.0)) * DEG
     z = {}
     for mode in ("learn", "off"):
@@ -359,7 +365,7 @@ def _backpack18_false_publishes(cfg: CalibratorConfig):
     from estimator.sim import simulate_walk
     from estimator.sim.realism import Realism
 
-    w = simulate_walk("backpack", 150.0, 18, realism=Realism.hard(), final_static_s=10.0)
+    w = simulate_walk("backpack", 150.0, 18, realism=Realism.hard().with_(**STRAIGHT_LEGS), final_static_s=10.0)
     inj = np.array((3.0, -3.0, 3.0)) * DEG
     out = run_calibrator(w.t_s, w.gyro_rad_s + inj, w.accel_m_s2, w.mag_uT if cfg.use_mag else None, cfg)
     t = np.array([o.t_s for o in out])
@@ -624,7 +630,8 @@ def test_a_disturbed_reading_at_the_fit_does_not_set_the_heading():
     from estimator.sim import simulate_walk
     from estimator.sim.realism import Realism
 
-    w = simulate_walk("ear", 150.0, 1, realism=Realism.hard().with_(gyro_cross_axis=(0.0, 0.0)), final_static_s=10.0)
+    w = simulate_walk("ear", 150.0, 1, realism=Realism.hard().with_(gyro_cross_axis=(0.0, 0.0), **STRAIGHT_LEGS),
+                      final_static_s=10.0)
     inj = np.array((3.0, -3.0, 3.0)) * DEG
     decl = math.atan2(w.mag_earth_n_uT[1], w.mag_earth_n_uT[0])
     result = {}

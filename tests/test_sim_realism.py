@@ -300,17 +300,26 @@ def test_hard_walk_is_harder_than_legacy_everywhere():
 
 
 def test_twisty_route_turns_as_often_as_the_tyrex_walks():
-    """The Tyrex walkers' heading rate is 23-45 deg/s RMS (2 s means); the legacy route's ~20."""
+    """The Tyrex walkers' heading rate is 23-45 deg/s RMS, median 12-37 deg/s, below 2 deg/s on 2-11 %
+    of the time (|rate about gravity|, 2 s means): they turn nearly all the time. The legacy route's
+    RMS is ~20; straight legs of 1.5-6 s between sharp turns had the RMS but a median of 1-7 deg/s
+    (gyro-measured; the route alone 0-0.4, now 7-18)."""
     def heading_rate_rms(m):
         g = m.gait
         t = np.arange(g.t_start_s + g.ramp_s, g.t_stop_s - g.ramp_s, 0.01)
         return float(np.degrees(np.sqrt(np.mean(np.gradient(m.heading(t), t) ** 2))))
+
+    def heading_rate_median(m):
+        g = m.gait
+        t = np.arange(g.t_start_s + g.ramp_s + 1.0, g.t_stop_s - g.ramp_s - 1.0, 0.01)
+        return float(np.degrees(np.median(np.abs(m.heading(t + 1.0) - m.heading(t - 1.0)) / 2.0)))
 
     r = LEGACY.with_(turns=True, pauses=True)
     rms_twisty, rms_legacy = [], []
     for seed in (1, 2, 3):
         m, legacy = _motion("backpack", seed, r, duration=90.0), _motion("backpack", seed, LEGACY, duration=90.0)
         rms_twisty.append(heading_rate_rms(m))
+        assert heading_rate_median(m) > 5.0, heading_rate_median(m)  # the straight legs: 0-0.4
         rms_legacy.append(heading_rate_rms(legacy))
         ang = np.degrees(np.abs(m.turns[:, 2]))
         assert len(m.turns) > 8 and np.all((ang >= 60.0) & (ang <= 180.0))

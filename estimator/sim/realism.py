@@ -29,9 +29,13 @@ angle RMS values are totals over the axes (root-sum-square), rate RMS values per
   what fills the 3-40 Hz bands of the real walks' rate and specific force.
 - ``pauses``: the walker stops ``pauses_per_min`` times a minute of walking (at least once on walks
   longer than 40 s), ``pause_s`` long each, standing (sway applies), then walks on.
-- ``turns``: a route as twisty as the Tyrex walks (heading rate 23-45 deg/s RMS over 2 s, either way):
-  legs of ``turn_leg_s`` between turns of ``turn_deg`` at ``turn_rate_dps``, replacing the legacy route's
-  turns every 10-30 s. With gyro scale errors of 1-3 %, this is what makes the scale matter.
+- ``turns``: a route as twisty as the Tyrex walks, which turn nearly all the time: short legs of
+  ``turn_leg_s`` between turns of ``turn_deg`` at ``turn_rate_dps``, either way, replacing the legacy
+  route's turns every 10-30 s. The walker's heading rate (|rate about gravity|, 2 s mean, walking
+  time): Tyrex median 12-37 deg/s, below 2 deg/s on 2-11 % of the time, RMS 24-45; here median 13-23,
+  below 2 deg/s on 11-31 % (the pauses and the standing start), RMS 24-33. The earlier straight legs
+  of 1.5-6 s between sharp turns at 45-90 deg/s had the RMS but a median of 1-7 deg/s. With gyro
+  scale errors of 1-3 %, this is what makes the scale matter.
 - ``scale_errors``: gyro scale factor error ``gyro_scale`` per axis (random sign) and cross-axis
   sensitivity ``gyro_cross_axis`` per off-diagonal element (random sign): measured = (I + S + M) w.
 - ``accel_errors``: accelerometer bias ``accel_bias_m_s2``, scale ``accel_scale`` and cross-axis
@@ -110,9 +114,9 @@ class Realism:
     pauses_per_min: float = 0.7
     pause_s: Range = (2.0, 6.0)
     # --- twisty route ---
-    turn_leg_s: Range = (1.5, 6.0)
+    turn_leg_s: Range = (0.3, 1.0)
     turn_deg: Range = (60.0, 180.0)
-    turn_rate_dps: Range = (45.0, 90.0)
+    turn_rate_dps: Range = (20.0, 45.0)
     # --- gyro scale and cross-axis ---
     gyro_scale: Range = (0.01, 0.03)
     gyro_cross_axis: Range = (0.0025, 0.0075)
