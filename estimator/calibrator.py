@@ -118,9 +118,15 @@ class CalibratorConfig:
     # uncertain. Measured on the hard simulator without a magnetometer, 0 / 0.05 / 0.1 / 0.2 deg/s/
     # sqrt(s), seeds 1-6 | 7-12 | 13-18: false publishes 0.0 | 1.1 | 3.7 -> 0.0 | 0.4 | 1.5 -> 0.0 | 0.0
     # | 0.0 -> 0.0 | 0.0 | 0.0 % of epochs, coverage >= 0.95 on 28 | 25 | 24 -> 30 | 28 | 27 (0.1) of 30
-    # walks, published 23 | 27 | 30 -> 12 | 14 | 19 % (0.1). Not used once a magnetometer reading has
-    # arrived: before the hard-iron fit it gave mixed results (hard sim seeds 13-18 false publishes
-    # 2.8 -> 2.1 %, seeds 1-6 0.0 -> 0.1 %; Tyrex published 77 -> 75 %)
+    # walks, published 23 | 27 | 30 -> 12 | 14 | 19 % (0.1). Used until the hard-iron fit gives the
+    # heading a reference (and again if the field model is dropped), no longer only until the first
+    # magnetometer reading: on the hard simulator with near-continuous turns, the vertical error grew
+    # before the fit at a shrinking sigma (pocket seed 5: +1.6 -> +3.4 deg/s at 30-40 s, sigma 2.8 ->
+    # 1.2). Measured with the magnetometer, seeds 1-6 | 7-24: coverage >= 0.95 on 22 -> 24 | 74 -> 76,
+    # false publishes 1.37 -> 0.76 | 0.39 -> 0.24 % of epochs, axes later than 60 s 42 -> 42 | 105 ->
+    # 110; Tyrex 20 walks: median RMS 0.051 -> 0.053, worst 0.333 -> 0.326, 59/60 either way,
+    # published 75 -> 73 %. (On the earlier straight-leg routes it was mixed: seeds 13-18 false
+    # publishes 2.8 -> 2.1 %, seeds 1-6 0.0 -> 0.1 %.)
     no_mag_vertical_bias_rw_dps_sqrt_s: float = 0.1
     turn_rate_tau_s: float = 1.0             # averaging of the device's yaw rate (~ one stride)
     hard_iron_rw_uT_sqrt_s: float = 0.01
@@ -222,6 +228,7 @@ class CalibratorConfig:
     # 28/30, 34 -> 37 axes late, seeds 7-24 and the 20 Tyrex walks unchanged but two fit times
     # (Guillaume FrontPocket 20.1 s, Dist Swinging 37.8 s), median 0.051, worst 0.333, 59/60
     mag_settle_min_share: float = 0.6
+    mag_init_heading_sigma_deg: float = 20.0  # the settled reference's heading error, 1 sigma
     mag_settle_timeout_s: float = 20.0
     mag_persist_alpha: float = 0.3          # EMA weight of the normalised heading innovation (~1 s)
     mag_persist_max: float = 1.3            # |EMA| above this (3 sigma of a white sequence): disturbed
@@ -403,7 +410,6 @@ class Calibrator:
         self.hard_iron = np.zeros(3)
         self.field_nd = np.zeros(2)
         self.mag_ready = False
-        self._mag_seen = False  # a magnetometer reading has reached the filter (and cfg.use_mag)
         P0 = np.zeros((N_STATES, N_STATES))
 
         def setd(sl, sig):
@@ -543,8 +549,6 @@ class Calibrator:
         records: list[UpdateRecord] = []
         active: list[str] = []
         mag_sample, q_at_mag = self._pending_mag or (None, None)
-        if mag_sample is not None and cfg.use_mag:
-            self._mag_seen = True
         self._pending_mag = None
         self._propagate(ep)
         if self.mag_ready and ep.dt > 0:
@@ -896,11 +900,11 @@ class Calibrator:
         return 2.0 * (x * z - w * y), 2.0 * (y * z + w * x), 1.0 - 2.0 * (x * x + y * y)
 
     def _vertical_bias_noise(self, T: float) -> None:
-        """Without a magnetometer: a random walk of the bias along the body's down axis (d d^T), so
-        that the axis no walk can observe without a heading reference stays uncertain (see
-        ``CalibratorConfig.no_mag_vertical_bias_rw_dps_sqrt_s``)."""
+        """Without a heading reference (no magnetometer, or none fitted yet): a random walk of the
+        bias along the body's down axis (d d^T), so that the axis no walk can observe without one
+        stays uncertain (see ``CalibratorConfig.no_mag_vertical_bias_rw_dps_sqrt_s``)."""
         q = self.cfg.no_mag_vertical_bias_rw_dps_sqrt_s
-        if q <= 0.0 or self._mag_seen:
+        if q <= 0.0 or self.mag_ready:
             return
         d = np.array(self._down_b())
         bg = SL.gyro_bias
@@ -1026,7 +1030,7 @@ class Calibrator:
             P[iD, iD] = 3.0**2 + fit.field_down_sigma_uT**2
             P[SL.mag_hard_iron, iD] = fit.cov_h_down_uT2
             P[iD, SL.mag_hard_iron] = fit.cov_h_down_uT2
-        # The new reference's heading error (20 deg, 1 sigma) is one rotation of every n-frame vector
+        # The new reference's heading error (mag_init_heading_sigma_deg, 1 sigma) is one rotation of every n-frame vector
         # that was turned to it: psi_D about down, so dv = psi_D (-v_E, v_N, 0) for the velocity, the
         # position, v_walk and the clone; the old heading and its correlations are forgotten.
         # Measured against forgetting only the heading (Tyrex 20 walks): median RMS 0.054 -> 0.053,
@@ -1040,7 +1044,7 @@ class Calibrator:
         J[iz] = 1.0
         P[iz, :] = 0.0
         P[:, iz] = 0.0
-        P += (20 * DEG) ** 2 * np.outer(J, J)
+        P += (self.cfg.mag_init_heading_sigma_deg * DEG) ** 2 * np.outer(J, J)
         self.kf.consider[SL.mag_hard_iron] = False
         self.kf.consider[SL.mag_field] = False
         self.mag_ready = True
