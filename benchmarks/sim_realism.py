@@ -65,8 +65,11 @@ Measured with the tables above (hard simulated walks against the Tyrex walks of 
   highest-axis rate RMS of dangling and pocket is 1.5-2x real. The base walk's limb amplitudes
   (torso surge 1-2 cm, arm swing 30-45 deg, thigh 25-35 deg) are larger than these walkers'. Harder
   rather than easier, and left alone because `Realism.legacy()` must keep the base walk.
-- **Slow band, 0-0.5 Hz.** With `turns` the heading rate is 26-33 deg/s RMS (real 23-45) and the
-  0-0.5 Hz rate power is comparable, except dangling (0.65x). The 0-0.5 Hz specific force is
+- **Slow band, 0-0.5 Hz: turning a little slower than real.** With `turns` the route turns nearly
+  all the time, as the Tyrex walkers do (|rate about gravity| over 2 s from the gyro: median 13-23
+  deg/s against 12-37, RMS 24-33 against 24-45), but a little slower: the 0-0.5 Hz rate power is
+  0.4-1.0x real (dangling 0.4x, pocket 0.6x). The earlier straight legs between sharp turns at
+  45-90 deg/s had 0.65-1.5x the power at a median rate of 1-7 deg/s. The 0-0.5 Hz specific force is
   larger than real for hold, dangling and pocket (tilt and turn accelerations) and about 0.7x at
   the ear (the real Phoning walks tilt the phone more).
 - **3-40 Hz: comparable.** The heel-strike jolt and the limb ringing after it were fitted per pose
