@@ -92,8 +92,15 @@ class CalibratorConfig:
     # pessimistic (bias NEES 0.3-2 of 3) and held publishing back; with the |f| stride detector,
     # 0.008 / 0.006 / 0.005 / 0.004 publish 57 / 68 / 77 / 78 % of walk-axes, all with coverage
     # >= 0.95 on the 20 walks and no false publish; on the hard simulator NEES 2.6 / 2.9 / 3.2 (0.006 /
-    # 0.005 / 0.004), false publishes 1.0 / 1.1 / 2.0 % of epochs (two walks with a bad hard-iron fit)
-    gyro_bias_rw_dps_sqrt_s: float = 0.005
+    # 0.005 / 0.004), false publishes 1.0 / 1.1 / 2.0 % of epochs (two walks with a bad hard-iron fit).
+    # Measured again with the routes that turn nearly all the time, the settled heading reference and
+    # the heading check (with mag_settle_span_s 1.5 s), 0.005 -> 0.004: Tyrex published 73 -> 77 %,
+    # median RMS 0.053 either way, worst 0.323 -> 0.329, 59/60, coverage 20/20, no false publish;
+    # hard sim with magnetometer seeds 1-6 coverage 25/30 either way, false publishes 0.18 -> 0.26 %,
+    # published 61 -> 64 %; seeds 7-24 coverage 78 -> 77 of 90, false publishes 0.35 -> 0.27 %,
+    # 111 axes late either way; without it (seeds 1-6) 28/30, no false publish either way. 0.003:
+    # Tyrex published 77 % too (median 0.052, worst 0.337)
+    gyro_bias_rw_dps_sqrt_s: float = 0.004
     accel_bias_tau_s: float = 3600.0
     accel_bias_rw_m_s2_sqrt_s: float = 0.001
     scale_tau_s: float = 36000.0
@@ -216,8 +223,12 @@ class CalibratorConfig:
     # late; Tyrex 20 walks: the same fits and times but two (2 and 1.5 s later), median RMS 0.053 ->
     # 0.055, worst 0.239 -> 0.240, 59/60 within bound either way. Spread 8 deg / norm 10 %: the
     # swinging and pocket walks wait 2-5 s (the field lags the attitude by 20-40 ms at an arm's
-    # rates), Tyrex 57/60 within bound
-    mag_settle_span_s: float = 1.0
+    # rates), Tyrex 57/60 within bound. Span 1.0 -> 1.5 s (later, with near-continuous turns and the
+    # share rule below): hard sim seeds 1-6 coverage 24 -> 25/30, false publishes 0.76 -> 0.18 %, 42
+    # -> 40 axes late; seeds 7-24 coverage 76 -> 78 of 90, false publishes 0.24 -> 0.35 %, 110 -> 111
+    # late; Tyrex worst RMS 0.326 -> 0.323, the rest unchanged. 2.0 s: Tyrex 57/60; 3.0 s: seeds 1-6
+    # coverage 26/30 with no false publish, but Tyrex 56/60, worst 0.41
+    mag_settle_span_s: float = 1.5
     mag_settle_max_spread_deg: float = 20.0
     mag_settle_max_dev: float = 0.15
     # The horizontal-component test and the share (disturbed readings left out rather than holding

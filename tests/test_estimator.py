@@ -579,14 +579,14 @@ def test_a_new_heading_reference_turns_velocity_position_and_walk_velocity_with_
 
 
 def test_the_heading_reference_waits_for_readings_that_agree():
-    """At the hard-iron fit the new north is the circular mean of the last second's readings that
+    """At the hard-iron fit the new north is the circular mean of the last span's readings that
     fit the field (norm, down and horizontal component), once at least mag_settle_min_share of them
     do and they agree on it: disturbed readings are left out of the mean, too many of them hold it
     back until they have left the span, and readings that disagree by more than the spread give none."""
     from estimator.constraints import Magnetometer
     from estimator.magcal import HardIronFit
 
-    cfg = CalibratorConfig()
+    cfg = CalibratorConfig(mag_settle_span_s=1.0)  # the spans below are of a 1 s window
     hard = np.array([10.0, -5.0, 30.0])
     fit = HardIronFit(hard, np.eye(3), 47.0, 40.0, 1.0, 60)
     B_h = math.sqrt(47.0**2 - 40.0**2)
