@@ -85,6 +85,7 @@ def truth_markdown(truth: dict) -> list[str]:
         ("RMS last 60 s (deg/s)", [ax[a]["rms_last"] for a in "xyz"], ".3f"),
         ("Convergence from the start (s)", [ax[a]["conv_time_s"] for a in "xyz"], ".1f"),
         ("3-sigma coverage", [ax[a]["coverage"] for a in "xyz"], ".2f"),
+        ("NEES (1 = consistent)", [ax[a].get("nees") for a in "xyz"], ".2f"),
     ]
     out = [f"Truth: {truth['source']}; {truth['kind']}"
            + (f" of {truth['series_points']} points" if truth.get("series_points") else "") + ".", "",
@@ -95,7 +96,9 @@ def truth_markdown(truth: dict) -> list[str]:
                + " |")
     cov = truth.get("coverage")
     out += ["", f"Coverage: {_fmt(cov, '.2f')} of the epochs after 20 s have |error| <= 3 sqrt(sigma^2 + "
-                "unc^2) on all three axes (sigma = gyrocal's own, unc = the truth's). False publishes: "
+                "unc^2) on all three axes (sigma = gyrocal's own, unc = the truth's); NEES "
+                f"{_fmt(truth.get('nees'), '.1f')}, the mean over those epochs of the sum of error^2 / (sigma^2 + "
+                "unc^2) over the axes (3 = a consistent sigma, below = cautious, above = overconfident). False publishes: "
                 f"{truth['false_publish_epochs']} of {truth['n_epochs']} epochs (a published axis more than "
                 "0.2 deg/s and 3 unc off)."]
     return out

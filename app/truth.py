@@ -72,6 +72,7 @@ def truth_summary(truth: BiasReference, scores: dict) -> dict:
         "bias_dps": truth.mean_bias_rad_s() / DEG,
         "sigma_dps": truth.mean_sigma_rad_s() / DEG,
         "coverage": scores["coverage"],
+        "nees": scores.get("nees"),
         "false_publish_epochs": scores["false_publish_epochs"],
         "n_epochs": scores["n_epochs"],
         "axes": scores["axes"],
@@ -83,7 +84,7 @@ def truth_summary(truth: BiasReference, scores: dict) -> dict:
 
 
 def truth_lines(summary: dict) -> list[str]:
-    """Console lines: the truth with its +-, RMS over the last 60 s, pass, coverage, publishes."""
+    """Console lines: the truth with its +-, RMS over the last 60 s, pass, coverage, NEES, publishes."""
     ax = summary["axes"]
 
     def row(label, vals, spec):
@@ -96,10 +97,13 @@ def truth_lines(summary: dict) -> list[str]:
              row("RMS last 60 s", [ax[a]["rms_last"] for a in "xyz"], ".3f"),
              f"{'<= 0.10 + 2 unc':22s}" + "".join(("yes" if ax[a]["pass"] else "NO").rjust(10) for a in "xyz"),
              row("Conv. from start (s)", [ax[a]["conv_time_s"] for a in "xyz"], ".1f"),
-             row("Coverage per axis", [ax[a]["coverage"] for a in "xyz"], ".2f")]
+             row("Coverage per axis", [ax[a]["coverage"] for a in "xyz"], ".2f"),
+             row("NEES per axis (1)", [ax[a].get("nees") for a in "xyz"], ".2f")]
     pub = "".join(a.upper() if ax[a]["published_end"] else "-" for a in "xyz")
-    cov = summary["coverage"]
+    cov, nees = summary["coverage"], summary.get("nees")
     lines.append(f"coverage (3 sqrt(sigma^2 + unc^2), all axes, after 20 s): "
-                 f"{'-' if cov is None or not np.isfinite(cov) else f'{cov:.2f}'}; published at the end: {pub}; "
+                 f"{'-' if cov is None or not np.isfinite(cov) else f'{cov:.2f}'}; NEES "
+                 f"{'-' if nees is None or not np.isfinite(nees) else f'{nees:.1f}'} (3 = consistent); "
+                 f"published at the end: {pub}; "
                  f"false publishes: {summary['false_publish_epochs']}/{summary['n_epochs']} epochs")
     return lines

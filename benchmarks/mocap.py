@@ -112,7 +112,7 @@ def table_lines(rows: list[dict]) -> tuple[list[str], list[str]]:
     present = [m for m in METHODS if any(m in r["scores"] for r in rows)]
     summ = summary(rows)
     txt = [f"{'walk':28s} {'q':4s} {'truth unc x/y/z':>17s} | " + " | ".join(f"{LABELS[m]:>17s}" for m in present)
-           + " | pass | conv x/y/z (s)   | cov  | pub"]
+           + " | pass | conv x/y/z (s)   | cov  | NEES | pub"]
     md = ["**Real Tyrex Nexus 5 walks against motion capture** (20 walks, 3 walkers, 5 ways of carrying, "
           "5 with magnetic disturbances; raw gyro with a ~4 deg/s z bias; every method from zero bias, "
           "gyrocal with `CalibratorConfig()`). Truth: each walk's in-walk bias from the benchmark's motion "
@@ -122,11 +122,13 @@ def table_lines(rows: list[dict]) -> tuple[list[str], list[str]]:
           "8 deg/s and relaxed rest thresholds; Fusion's Bias with its stillness threshold at 8 deg/s (it "
           "finds no still period in these walks, so it stays at zero). gyrocal only: convergence from the "
           "walk's start (|error| < 0.2 deg/s from then on; - = outside at the end), coverage = share of "
-          "epochs after 20 s with |error| <= 3 sqrt(sigma^2 + unc^2) on all axes, axes published at the end "
-          "(P) and epochs with a false publish (published bias > 0.2 deg/s and > 3 unc off).", "",
+          "epochs after 20 s with |error| <= 3 sqrt(sigma^2 + unc^2) on all axes, NEES = mean over the same "
+          "epochs of the sum over the axes of error^2 / (sigma^2 + unc^2) (3 = a consistent sigma, below = "
+          "cautious), axes published at the end (P) and epochs with a false publish (published bias > 0.2 "
+          "deg/s and > 3 unc off).", "",
           "| walk | q | truth x / y / z (deg/s) | " + " | ".join(f"{LABELS[m]} x/y/z" for m in present)
-          + " | gyrocal pass | conv x/y/z (s) | coverage | published | false publish |",
-          "|---" * (len(present) + 8) + "|"]
+          + " | gyrocal pass | conv x/y/z (s) | coverage | NEES | published | false publish |",
+          "|---" * (len(present) + 9) + "|"]
     for r in rows:
         g = r["scores"]["gyrocal"]
         ok = [g["axes"][a]["pass"] for a in "xyz"]
@@ -137,10 +139,10 @@ def table_lines(rows: list[dict]) -> tuple[list[str], list[str]]:
         truth = " / ".join(f"{r['truth_dps'][i]:+.3f}+-{r['unc_dps'][i]:.3f}" for i in range(3))
         txt.append(f"{_short(r['name']):28s} {str(r['quality'] or '-'):4s} "
                    f"{_trip(r['unc_dps'], '.3f'):>17s} | " + " | ".join(f"{c:>17s}" for c in cells_t)
-                   + f" | {mark:4s} | {_trip(conv, '5.1f'):16s} | {g['coverage']:.2f} | {pub} "
+                   + f" | {mark:4s} | {_trip(conv, '5.1f'):16s} | {g['coverage']:.2f} | {g['nees']:4.1f} | {pub} "
                    f"{g['false_publish_epochs']}")
         md.append(f"| {_short(r['name'])} | {r['quality'] or '-'} | {truth} | " + " | ".join(cells_t)
-                  + f" | {sum(ok)}/3 | {_trip(conv, '.1f')} | {g['coverage']:.2f} | {pub} | "
+                  + f" | {sum(ok)}/3 | {_trip(conv, '.1f')} | {g['coverage']:.2f} | {g['nees']:.1f} | {pub} | "
                   f"{g['false_publish_epochs']}/{g['n_epochs']} |")
     md.append("")
     md += ["| method | median RMS | mean RMS | worst RMS | walk-axes within 0.10 + 2 unc |",
@@ -155,7 +157,8 @@ def table_lines(rows: list[dict]) -> tuple[list[str], list[str]]:
     line = (f"gyrocal: {g['axes_pass']}/{g['axes']} walk-axes within 0.10 + 2 unc (median RMS "
             f"{g['median_rms']:.3f}, mean {g['mean_rms']:.3f}, worst {g['worst_rms']:.3f} deg/s); "
             f"false publishes in {100 * g['false_publish_share']:.1f} % of the epochs; "
-            f"{g['coverage_ge_095']}/{g['coverage_walks']} walks with coverage >= 0.95.")
+            f"{g['coverage_ge_095']}/{g['coverage_walks']} walks with coverage >= 0.95; NEES per walk "
+            f"median {g['nees_median']:.1f} ({g['nees_range'][0]:.1f}-{g['nees_range'][1]:.1f}; 3 = consistent).")
     txt.append(line)
     md += ["", line, ""]
     return txt, md

@@ -101,11 +101,13 @@ def score_against_truth(t_s, bias, ref_bias, ref_sigma, *, sigma=None, published
     - ``conv_time_s``: time from ``t_start`` after which |error| < ``band`` stays to the end (0 when
       never outside, NaN when outside at the last epoch);
     - with ``sigma`` (the estimate's own 1-sigma): ``coverage``, the share of the epochs at least
-      ``coverage_after_s`` after ``t_start`` with |error| <= 3 sqrt(sigma^2 + unc^2);
+      ``coverage_after_s`` after ``t_start`` with |error| <= 3 sqrt(sigma^2 + unc^2), and ``nees``,
+      the mean of error^2 / (sigma^2 + unc^2) over those epochs;
     - with ``published`` (N, 3) bool and ``published_bias`` (N, 3): ``published_end`` and
       ``false_publish_epochs`` (published and |published_bias - truth| > ``publish_tol`` and > 3 unc).
-    Overall: ``coverage`` (all three axes inside at once, same epochs), ``false_publish_epochs`` (any
-    axis), ``n_epochs``. Values that need an input not given are None.
+    Overall: ``coverage`` (all three axes inside at once, same epochs), ``nees`` (summed over the
+    axes: 3 for a consistent sigma, below for a cautious one), ``false_publish_epochs`` (any axis),
+    ``n_epochs``. Values that need an input not given are None.
     """
     t_s = np.asarray(t_s, float).reshape(-1)
     bias = np.asarray(bias, float).reshape(-1, 3)
@@ -115,7 +117,7 @@ def score_against_truth(t_s, bias, ref_bias, ref_sigma, *, sigma=None, published
     if bias.shape[0] != n or ref.shape[0] != n or unc.shape[0] != n:
         raise ValueError("t_s, bias, ref_bias and ref_sigma must have the same length")
     t0 = float(t_s[0]) if t_start is None else float(t_start)
-    out: dict = {"axes": {}, "n_epochs": int(n), "coverage": None, "false_publish_epochs": None}
+    out: dict = {"axes": {}, "n_epochs": int(n), "coverage": None, "nees": None, "false_publish_epochs": None}
     if n == 0:
         return out
     err = bias - ref
@@ -125,8 +127,12 @@ def score_against_truth(t_s, bias, ref_bias, ref_sigma, *, sigma=None, published
     inside = None
     if sigma is not None:
         sg = np.asarray(sigma, float).reshape(-1, 3)
-        inside = np.abs(err) <= 3.0 * np.sqrt(sg ** 2 + unc ** 2)
+        var = sg ** 2 + unc ** 2
+        inside = np.abs(err) <= 3.0 * np.sqrt(var)
         out["coverage"] = float(inside[after].all(axis=1).mean()) if after.any() else math.nan
+        with np.errstate(divide="ignore", invalid="ignore"):
+            nees_i = err ** 2 / var
+        out["nees"] = float(nees_i[after].sum(axis=1).mean()) if after.any() else math.nan
     bad = None
     if published is not None and published_bias is not None:
         pub = np.asarray(published, bool).reshape(-1, 3)
@@ -145,9 +151,11 @@ def score_against_truth(t_s, bias, ref_bias, ref_sigma, *, sigma=None, published
         else:
             conv = math.nan
         ax = {"rms_last": rms, "unc": u, "pass": bool(rms <= PASS_RMS + PASS_UNC_K * u), "conv_time_s": conv,
-              "final_err": float(err[-1, i]), "coverage": None, "published_end": None, "false_publish_epochs": None}
+              "final_err": float(err[-1, i]), "coverage": None, "nees": None, "published_end": None,
+              "false_publish_epochs": None}
         if inside is not None:
             ax["coverage"] = float(inside[after, i].mean()) if after.any() else math.nan
+            ax["nees"] = float(nees_i[after, i].mean()) if after.any() else math.nan
         if bad is not None:
             ax["published_end"] = bool(np.asarray(published, bool).reshape(-1, 3)[-1, i])
             ax["false_publish_epochs"] = int(bad[:, i].sum())
@@ -157,11 +165,13 @@ def score_against_truth(t_s, bias, ref_bias, ref_sigma, *, sigma=None, published
 
 def summarise_truth_scores(scores: list[dict]) -> dict:
     """Over several ``score_against_truth`` results: median, mean and worst walk-axis RMS, how many
-    walk-axes pass, the share of epochs with a false publish, and how many walks reach a coverage
-    >= 0.95 (the coverage and publish figures count only the results that have them)."""
+    walk-axes pass, the share of epochs with a false publish, how many walks reach a coverage
+    >= 0.95, and the NEES per walk (median, range) (the coverage, NEES and publish figures count only
+    the results that have them)."""
     rms = np.array([[s["axes"][a]["rms_last"] for a in "xyz"] for s in scores], float)
     ok = np.array([[s["axes"][a]["pass"] for a in "xyz"] for s in scores], bool)
     cov = [s["coverage"] for s in scores if s.get("coverage") is not None]
+    nees = [s["nees"] for s in scores if s.get("nees") is not None]
     fp = [(s["false_publish_epochs"], s["n_epochs"]) for s in scores if s.get("false_publish_epochs") is not None]
     return {
         "walks": len(scores),
@@ -173,4 +183,6 @@ def summarise_truth_scores(scores: list[dict]) -> dict:
         "false_publish_share": (sum(b for b, _ in fp) / max(1, sum(n for _, n in fp))) if fp else None,
         "coverage_ge_095": int(sum(c >= 0.95 for c in cov)) if cov else None,
         "coverage_walks": len(cov),
+        "nees_median": float(np.median(nees)) if nees else None,
+        "nees_range": (float(np.min(nees)), float(np.max(nees))) if nees else None,
     }

@@ -30,12 +30,14 @@ def test_validate_a_walk_against_its_mocap_truth(tmp_path, capsys):
     t = v["truth"]
     assert t["walk"] == WALK and t["sigma_dps"] == pytest.approx(truth["bias_unc_deg_s"])
     assert 0.0 <= t["coverage"] <= 1.0 and t["n_epochs"] > 1000
+    assert "NEES" in out and t["nees"] == pytest.approx(sum(t["axes"][a]["nees"] for a in "xyz")) and t["nees"] > 0
     for a in "xyz":  # Table III's RMS over the last 60 s is the truth's, on the same epochs
         assert v["axes"][a]["rms_last"] == pytest.approx(t["axes"][a]["rms_last"])
     rep = json.loads((out_dir / "report.json").read_text())
     assert rep["truth"]["source"].startswith("mocap-truth.json walk") and rep["reference"]["source"].endswith("(1 sigma)")
     md = (out_dir / "report.md").read_text()
     assert "## Against the ground truth" in md and "Truth +- (1 sigma, deg/s)" in md and "Coverage:" in md
+    assert "| NEES (1 = consistent) |" in md
     # a different walk picked by name scores against that walk's figure
     j2 = tmp_path / "v2.json"
     assert main(["validate", str(TYREX_ROOT / "android" / WALK), "--reference-file", str(MOCAP), "--reference-walk",

@@ -208,6 +208,11 @@ def test_score_against_a_time_series_truth():
     # y (0.25) is outside always: all-axes coverage 0, per axis x = 70/80, z = 1
     assert s["coverage"] == 0.0
     assert ax["x"]["coverage"] == pytest.approx(70 / 80) and ax["z"]["coverage"] == 1.0
+    # NEES over the same epochs, error^2 / (sigma^2 + unc^2): x 0.5 for 10 s and 0.02 for 70 s, y 0.25
+    var = 0.03**2 + 0.05**2
+    assert ax["x"]["nees"] == pytest.approx((10 * 0.5**2 + 70 * 0.02**2) / 80 / var)
+    assert ax["y"]["nees"] == pytest.approx(0.25**2 / var) and ax["z"]["nees"] == 0.0
+    assert s["nees"] == pytest.approx(ax["x"]["nees"] + ax["y"]["nees"])
     assert ax["y"]["false_publish_epochs"] == 500 and ax["x"]["false_publish_epochs"] == 0
     assert s["false_publish_epochs"] == 500 and s["n_epochs"] == 1000
     assert ax["x"]["published_end"] is True
@@ -215,6 +220,7 @@ def test_score_against_a_time_series_truth():
     assert summ["axes_pass"] == 2 * sum(a["pass"] for a in ax.values()) and summ["axes"] == 6
     assert summ["false_publish_share"] == pytest.approx(0.5) and summ["coverage_ge_095"] == 0
     assert summ["worst_rms"] == pytest.approx(0.25)
+    assert summ["nees_median"] == pytest.approx(s["nees"]) and summ["nees_range"] == pytest.approx((s["nees"],) * 2)
 
 
 def test_a_larger_truth_uncertainty_widens_the_pass_mark_and_coverage():
