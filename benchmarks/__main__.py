@@ -34,6 +34,28 @@ def mocap_section(jobs: int = 2) -> None:
         md(line)
 
 
+def robustness_section(jobs: int = 2) -> None:
+    """The 20 Tyrex walks recorded as other phones would (benchmarks/robustness.py; alone:
+    ``python -m benchmarks.robustness``)."""
+    from .mocap import MOCAP_TRUTH
+    from .robustness import robustness_rows, table_lines
+
+    if not MOCAP_TRUTH.is_file():
+        return
+    print("\nOther phones, played on the real walks")
+    lines = table_lines(robustness_rows(jobs=jobs))
+    print("\n".join(lines))
+    md("**Other phones, played on the real walks** (`python -m benchmarks.robustness`): the same 20 walks "
+       "changed as another phone or logging app would record them, scored against the same truth. 100 / 50 Hz: "
+       "the mean of each 2 / 4 samples (a sensor's output rate with its low-pass); no low-pass: every other "
+       "sample dropped; scale: rate += s (rate - bias), the Nexus 5's own being within 0.4 %; bias: added to "
+       "the rates and the truth; noise: white, seeded, on top of the Nexus 5's.")
+    md()
+    for line in lines:
+        md(line)
+    md()
+
+
 def hard_sim_section(quick: bool = False) -> None:
     """The hard simulator, with and without the magnetometer (benchmarks/hard_sim.py)."""
     from .hard_sim import CONTEXTS, DURATION_S, HOLDOUT_SEEDS, SEEDS, hard_sim_rows, holdout_lines, table_lines
@@ -274,6 +296,7 @@ def main() -> None:
        f"(target <= 0.10), mean RMS {np.nanmean(rms):.3f} deg/s; {nconv} axis(es) not converged.")
     md()
     mocap_section()
+    robustness_section()
     anchors_table()
     speed_table(live=not args.no_view)
     decoder_table()
