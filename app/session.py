@@ -44,7 +44,10 @@ def build_pipeline(args, *, record_path=None):
 
     source, sim_meta = open_device(args.device, context=args.context, duration_s=args.duration,
                                    seed=getattr(args, "seed", 1))
-    config = CalibratorConfig(latitude_deg=float(getattr(args, "latitude", 45.0)))
+    extra = {}
+    if getattr(args, "gyro_noise", None) is not None:
+        extra["gyro_arw_dps_sqrt_hz"] = float(args.gyro_noise)
+    config = CalibratorConfig(latitude_deg=float(getattr(args, "latitude", 45.0)), **extra)
     configure = None if getattr(args, "no_prior", True) else _with_prior
     inject = getattr(args, "inject_gyro_bias_dps", None)
     pipe = Pipeline(source, config=config, inject_gyro_bias_dps=inject, configure=configure)

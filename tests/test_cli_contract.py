@@ -170,3 +170,28 @@ def test_latitude_option_reaches_the_calibrator_and_is_checked(walk_csv, capsys)
             main(["replay", str(path), "--latitude", bad])
         assert e.value.code == 2
         assert "--latitude" in capsys.readouterr().err.strip().splitlines()[-1]
+
+
+def test_gyro_noise_option_reaches_the_calibrator_and_is_checked(walk_csv, capsys, tmp_path):
+    import argparse
+
+    from app.commands.args import config_from_args
+    from estimator.calibrator import CalibratorConfig
+
+    ns = argparse.Namespace(accel_coupling="tight", no_mag=False, latitude=45.0)
+    assert config_from_args(ns).gyro_arw_dps_sqrt_hz == CalibratorConfig().gyro_arw_dps_sqrt_hz
+    ns.gyro_noise = 0.05
+    assert config_from_args(ns).gyro_arw_dps_sqrt_hz == 0.05
+    path, _ = walk_csv
+    for bad in ("0", "-0.1", "noisy"):
+        with pytest.raises(SystemExit) as e:
+            main(["replay", str(path), "--gyro-noise", bad])
+        assert e.value.code == 2
+        assert "--gyro-noise" in capsys.readouterr().err.strip().splitlines()[-1]
+    # a noisier model widens the sigma the replay reports
+    outs = []
+    for noise in ("0.02", "0.2"):
+        est = tmp_path / f"e{noise}.csv"
+        assert main(["replay", str(path), "--gyro-noise", noise, "--estimates", str(est), "--no-progress"]) == 0
+        outs.append(np.genfromtxt(est, delimiter=",", names=True))
+    assert all(outs[1][c][-1] > outs[0][c][-1] for c in ("sigma_x", "sigma_y", "sigma_z"))

@@ -7,7 +7,8 @@ import argparse
 
 from ..replay import parse_dps_triplet
 
-__all__ = ["dps_triplet", "latitude_deg", "span", "add_latitude_argument", "add_calibrator_arguments",
+__all__ = ["dps_triplet", "latitude_deg", "noise_density", "span", "add_latitude_argument", "add_gyro_noise_argument",
+           "add_calibrator_arguments",
            "add_device_arguments", "config_from_args"]
 
 
@@ -40,6 +41,23 @@ def span(text: str):
     return a, b
 
 
+def noise_density(text: str) -> float:
+    """A gyro noise density in deg/s/sqrt(Hz): a positive number."""
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected deg/s/sqrt(Hz), got {text!r}") from None
+    if not 0.0 < v < 10.0:
+        raise argparse.ArgumentTypeError(f"gyro noise must be within 0..10 deg/s/sqrt(Hz), got {text}")
+    return v
+
+
+def add_gyro_noise_argument(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--gyro-noise", type=noise_density, default=None, metavar="DPS_SQRT_HZ",
+                   help="the gyro's white noise density, deg/s/sqrt(Hz) (its datasheet's, plus margin): "
+                        "the bias sigma is only as honest as this figure; default 0.02, a phone-grade part")
+
+
 def add_latitude_argument(p: argparse.ArgumentParser) -> None:
     p.add_argument("--latitude", type=latitude_deg, default=45.0, metavar="DEG",
                    help="where the walk was made (gravity, earth rate, and the magnetometer's dip prior "
@@ -58,6 +76,7 @@ def add_calibrator_arguments(p: argparse.ArgumentParser, no_mag_help: str = "ign
                    help="gyro scale factors (2 %% prior): not modelled, carried in the uncertainty, or carried "
                         "and then estimated once the biases settle (default)")
     p.add_argument("--no-mag", action="store_true", help=no_mag_help)
+    add_gyro_noise_argument(p)
     add_latitude_argument(p)
 
 
@@ -84,6 +103,7 @@ def add_device_arguments(p: argparse.ArgumentParser) -> None:
                    help="emulators: the simulated walk (hold, ear, dangling, pocket, backpack, mixed, bench); "
                         "also the recording's context label")
     p.add_argument("--seed", type=int, default=1, help="emulators: simulator seed")
+    add_gyro_noise_argument(p)
     add_latitude_argument(p)
 
 
@@ -91,6 +111,9 @@ def config_from_args(args):
     """The ``CalibratorConfig`` of ``add_calibrator_arguments``' options."""
     from estimator.calibrator import CalibratorConfig
 
+    extra = {}
+    if getattr(args, "gyro_noise", None) is not None:
+        extra["gyro_arw_dps_sqrt_hz"] = float(args.gyro_noise)
     return CalibratorConfig(accel_coupling=args.accel_coupling, use_mag=not args.no_mag,
                             gyro_scale=getattr(args, "gyro_scale", DEFAULT_GYRO_SCALE),
-                            latitude_deg=float(getattr(args, "latitude", 45.0)))
+                            latitude_deg=float(getattr(args, "latitude", 45.0)), **extra)

@@ -68,7 +68,8 @@ def validate_one(path: str, opts: dict) -> dict:
     cfg = config_from_args(argparse.Namespace(accel_coupling=opts.get("accel_coupling", "tight"),
                                               no_mag=opts.get("no_mag", False),
                                               gyro_scale=opts.get("gyro_scale", DEFAULT_GYRO_SCALE),
-                                              latitude=opts.get("latitude", 45.0)))
+                                              latitude=opts.get("latitude", 45.0),
+                                              gyro_noise=opts.get("gyro_noise")))
     res = replay_recording(rec, inject_gyro_bias_dps=opts.get("inject"), config=cfg,
                            progress=opts.get("progress", False))
     if res.t_s.size == 0:
@@ -236,7 +237,7 @@ def run(args) -> int:
     opts = {"span": args.reference, "file_ref": file_ref, "truth": truth, "truth_walk": args.reference_walk,
             "inject": args.inject_gyro_bias_dps,
             "band": args.band_dps, "accel_coupling": args.accel_coupling, "gyro_scale": args.gyro_scale,
-            "no_mag": args.no_mag, "latitude": args.latitude,
+            "no_mag": args.no_mag, "latitude": args.latitude, "gyro_noise": args.gyro_noise,
             "plots": not args.no_plots, "progress": None if not args.no_progress else False}
     if is_batch_folder(args.input):
         opts["progress"] = False
