@@ -134,6 +134,13 @@ class CalibratorConfig:
     # 110; Tyrex 20 walks: median RMS 0.051 -> 0.053, worst 0.333 -> 0.326, 59/60 either way,
     # published 75 -> 73 %. (On the earlier straight-leg routes it was mixed: seeds 13-18 false
     # publishes 2.8 -> 2.1 %, seeds 1-6 0.0 -> 0.1 %.)
+    # Not while static: there the zero-rate update measures the vertical axis as directly as the
+    # others, and the random walk only eroded what it had learnt (mobgap lower-back recordings, no
+    # magnetometer, RMS over the last 60 s against their static periods: x 0.122 -> 0.056 (HA/002)
+    # and 0.252 -> 0.125 (MS/001); xio long walk z 0.111 -> 0.153, its x 0.116 -> 0.099; the hard
+    # simulator, the Tyrex walks and the legacy simulator unchanged: they have no static period
+    # before the magnetometer comes in). Left off in quasi-static too, MS/001 x is 0.103, but there
+    # nothing measures the vertical axis directly, so it stays on
     no_mag_vertical_bias_rw_dps_sqrt_s: float = 0.1
     turn_rate_tau_s: float = 1.0             # averaging of the device's yaw rate (~ one stride)
     hard_iron_rw_uT_sqrt_s: float = 0.01
@@ -913,10 +920,14 @@ class Calibrator:
     def _vertical_bias_noise(self, T: float) -> None:
         """Without a heading reference (no magnetometer, or none fitted yet): a random walk of the
         bias along the body's down axis (d d^T), so that the axis no walk can observe without one
-        stays uncertain (see ``CalibratorConfig.no_mag_vertical_bias_rw_dps_sqrt_s``)."""
+        stays uncertain (see ``CalibratorConfig.no_mag_vertical_bias_rw_dps_sqrt_s``); not while the
+        device lies still (static), where the zero-rate update measures that axis like the others."""
         q = self.cfg.no_mag_vertical_bias_rw_dps_sqrt_s
         if q <= 0.0 or self.mag_ready:
             return
+        lm = self._last_motion
+        if lm is not None and lm.state == "static":
+            return  # lying still, the zero-rate update observes every axis of the bias directly
         d = np.array(self._down_b())
         bg = SL.gyro_bias
         self.kf.P[bg, bg] += (q * DEG) ** 2 * T * np.outer(d, d)

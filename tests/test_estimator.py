@@ -699,3 +699,21 @@ def test_the_heading_check_keeps_a_disturbed_walk_from_publishing_a_confidently_
     default, none = false_epochs.values()
     assert default == 0, false_epochs
     assert none > 300, false_epochs
+
+
+def test_a_device_lying_still_without_magnetometer_calibrates_its_vertical_axis_too():
+    """The random walk that keeps the vertical axis uncertain without a heading reference pauses
+    while the device lies still: the zero-rate update measures that axis as directly as the others
+    (before, a board on a desk never published z: its sigma stayed at 0.09 deg/s)."""
+    rng = np.random.default_rng(5)
+    n = 6000  # 60 s at 100 Hz, flat, z up
+    t = np.arange(n) * 0.01
+    bias = np.array([0.5, -1.0, 2.0]) * DEG
+    g = bias + rng.normal(0.0, 0.2 * DEG, (n, 3))
+    a = np.tile([0.0, 0.0, -9.81], (n, 1)) + rng.normal(0.0, 0.01, (n, 3))
+    out = run_calibrator(t, g, a, None, CalibratorConfig(use_mag=False))
+    end = out[-1]
+    assert end.motion == "static" and all(end.published)
+    sig = np.array(end.gyro_bias_sigma_rad_s) / DEG
+    assert sig[2] < 0.04 and sig[2] < 2.5 * sig[0]
+    np.testing.assert_allclose(np.array(end.published_bias_rad_s), bias, atol=0.05 * DEG)
