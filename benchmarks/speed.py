@@ -213,7 +213,8 @@ def speed_section(md=lambda line="": None, live: bool = True, live_s: float = 20
     """Print the speed table (and add its Markdown lines through ``md``); returns the figures."""
     figures: dict = {"walks": []}
     md("**Speed** (CPU samples/s on one core of this 2-core machine, measured in the same run on the same walk; "
-       "ratio = the full filter's rate over the baseline's):")
+       "ratio = the full filter's rate over the baseline's. The machine is a shared virtual host: on the same code "
+       "the rates of every method have varied by up to 2x between runs, the ratios less):")
     md()
     md("| walk | " + " | ".join(f"gyrocal {c}" for c in cores()) + " | VQF batch | VQF per sample | imufusion per sample "
        "| compiled / VQF batch | compiled / VQF per sample | compiled / imufusion |")
