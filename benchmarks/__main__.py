@@ -49,7 +49,8 @@ def robustness_section(jobs: int = 2) -> None:
        "changed as another phone or logging app would record them, scored against the same truth. 100 / 50 Hz: "
        "the mean of each 2 / 4 samples (a sensor's output rate with its low-pass); no low-pass: every other "
        "sample dropped; scale: rate += s (rate - bias), the Nexus 5's own being within 0.4 %; bias: added to "
-       "the rates and the truth; noise: white, seeded, on top of the Nexus 5's.")
+       "the rates and the truth; noise: white, seeded, on top of the Nexus 5's (and the same with the calibrator "
+       "told the part's noise, `--gyro-noise 0.054`).")
     md()
     for line in lines:
         md(line)

@@ -13,7 +13,8 @@ or 50 Hz and have 1-3 % scale errors. The variants (``VARIANTS``):
   in software gives);
 - ``gyro scale +2/-2/+1 %``: rate_meas += s * (rate_meas - truth bias), the truth unchanged;
 - ``gyro bias +2/-2/-3 deg/s``: added to the rates and to the truth;
-- ``gyro noise +0.05 deg/s/sqrt(Hz)``: white, seeded;
+- ``gyro noise +0.05 deg/s/sqrt(Hz)``: white, seeded; and the same with the calibrator told
+  (``--gyro-noise 0.054``, the root sum square of the model's 0.02 and the 0.05 added);
 - ``no magnetometer``.
 """
 
@@ -25,8 +26,10 @@ from concurrent.futures import ProcessPoolExecutor
 import numpy as np
 
 DEG = math.pi / 180.0
+NOISY = "gyro noise +0.05 deg/s/sqrt(Hz)"
+NOISY_TOLD = NOISY + ", --gyro-noise 0.054"
 VARIANTS = ("as recorded", "100 Hz", "50 Hz", "100 Hz, no low-pass", "gyro scale +2/-2/+1 %",
-            "gyro bias +2/-2/-3 deg/s", "gyro noise +0.05 deg/s/sqrt(Hz)", "no magnetometer")
+            "gyro bias +2/-2/-3 deg/s", NOISY, NOISY_TOLD, "no magnetometer")
 SCALE = np.array([0.02, -0.02, 0.01])
 BIAS_DPS = np.array([2.0, -2.0, -3.0])
 NOISE_DPS_SQRT_HZ = 0.05
@@ -66,7 +69,7 @@ def variant_input(variant: str, t, g, a, m, truth_bias_rad_s: np.ndarray, seed: 
     elif variant == "gyro bias +2/-2/-3 deg/s":
         shift = BIAS_DPS * DEG
         g = g + shift
-    elif variant == "gyro noise +0.05 deg/s/sqrt(Hz)":
+    elif variant in (NOISY, NOISY_TOLD):
         rate = 1.0 / float(np.median(np.diff(t)))
         g = g + np.random.default_rng(seed).normal(0.0, NOISE_DPS_SQRT_HZ * DEG * math.sqrt(rate), g.shape)
     elif variant == "no magnetometer":
@@ -91,7 +94,10 @@ def score_variant(args) -> dict:
     ref = read_reference_file(MOCAP_TRUTH, walk=name, input_path=folder)
     b_ref = ref.bias_rad_s if ref.bias_rad_s.ndim == 1 else ref.bias_rad_s.mean(axis=0)
     t, g, a, m, shift = variant_input(variant, rec.t_s, rec.gyro_rad_s, rec.accel_m_s2, rec.mag_uT, b_ref, seed)
-    states = run_calibrator(t, g, a, m, CalibratorConfig())
+    cfg = CalibratorConfig()
+    if variant == NOISY_TOLD:  # the calibrator told the part's noise: the Nexus 5's 0.02 and the added 0.05
+        cfg = CalibratorConfig(gyro_arw_dps_sqrt_hz=math.hypot(cfg.gyro_arw_dps_sqrt_hz, NOISE_DPS_SQRT_HZ))
+    states = run_calibrator(t, g, a, m, cfg)
     te = np.array([s.t_s for s in states])
     est = np.array([s.gyro_bias_rad_s for s in states]) / DEG
     sg = np.array([s.gyro_bias_sigma_rad_s for s in states]) / DEG

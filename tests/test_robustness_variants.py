@@ -59,6 +59,8 @@ def test_scale_bias_noise_and_no_magnetometer():
     np.testing.assert_array_equal(gn, gn2)  # seeded
     assert 0.5 < np.std(gn - g) / (0.05 * DEG * math.sqrt(200.0)) < 1.5
     assert variant_input("no magnetometer", t, g, a, m, b)[3] is None
-    assert len(VARIANTS) == 8
+    _, gt, _, _, _ = variant_input(VARIANTS[-2], t, g, a, m, b, seed=1)
+    np.testing.assert_array_equal(gt, gn)  # told the noise: the same data
+    assert len(VARIANTS) == 9
     with pytest.raises(ValueError):
         variant_input("a phone from the future", t, g, a, m, b)
