@@ -87,9 +87,11 @@ def truth_lines(summary: dict) -> list[str]:
     """Console lines: the truth with its +-, RMS over the last 60 s, pass, coverage, NEES, publishes."""
     ax = summary["axes"]
 
+    def fmt(v, spec):
+        return "-" if v is None or not np.isfinite(v) else format(v, spec)
+
     def row(label, vals, spec):
-        return f"{label:22s}" + "".join(("-" if v is None or not np.isfinite(v) else format(v, spec)).rjust(10)
-                                        for v in vals)
+        return f"{label:22s}" + "".join(fmt(v, spec).rjust(10) for v in vals)
 
     lines = [f"truth: {summary['source']}; {summary['kind']}",
              row("Truth (deg/s)", summary["bias_dps"], "+.3f"),
@@ -100,10 +102,7 @@ def truth_lines(summary: dict) -> list[str]:
              row("Coverage per axis", [ax[a]["coverage"] for a in "xyz"], ".2f"),
              row("NEES per axis (1)", [ax[a].get("nees") for a in "xyz"], ".2f")]
     pub = "".join(a.upper() if ax[a]["published_end"] else "-" for a in "xyz")
-    cov, nees = summary["coverage"], summary.get("nees")
-    lines.append(f"coverage (3 sqrt(sigma^2 + unc^2), all axes, after 20 s): "
-                 f"{'-' if cov is None or not np.isfinite(cov) else f'{cov:.2f}'}; NEES "
-                 f"{'-' if nees is None or not np.isfinite(nees) else f'{nees:.1f}'} (3 = consistent); "
-                 f"published at the end: {pub}; "
+    lines.append(f"coverage (3 sqrt(sigma^2 + unc^2), all axes, after 20 s): {fmt(summary['coverage'], '.2f')}; "
+                 f"NEES {fmt(summary.get('nees'), '.1f')} (3 = consistent); published at the end: {pub}; "
                  f"false publishes: {summary['false_publish_epochs']}/{summary['n_epochs']} epochs")
     return lines

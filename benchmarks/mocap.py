@@ -36,13 +36,30 @@ def walk_names(truth_path: Path = MOCAP_TRUTH) -> list[str]:
     return sorted(json.loads(Path(truth_path).read_text(encoding="utf-8"))["walks"])
 
 
+def score_states(states, ref, t_input0: float, t_start: float, shift_dps=(0.0, 0.0, 0.0)):
+    """gyrocal's calibrator states against the ``BiasReference`` ``ref`` of a recording starting at
+    ``t_input0`` (its truth moved by ``shift_dps``): (score_against_truth result, epoch times, truth,
+    truth sigma), all in deg/s."""
+    from estimator.scoring import reference_on, score_against_truth
+
+    t = np.array([s.t_s for s in states])
+    b = np.array([s.gyro_bias_rad_s for s in states]) / DEG
+    sg = np.array([s.gyro_bias_sigma_rad_s for s in states]) / DEG
+    pub = np.array([s.published for s in states], bool)
+    pb = np.array([s.published_bias_rad_s for s in states]) / DEG
+    rb, rs = reference_on(t, ref.bias_rad_s / DEG, ref.sigma_rad_s / DEG, ref.times_on_input(t_input0))
+    rb = rb + np.asarray(shift_dps, float)
+    score = score_against_truth(t, b, rb, rs, sigma=sg, published=pub, published_bias=pb, t_start=t_start)
+    return score, t, rb, rs
+
+
 def score_walk(name: str, truth_path: str | None = None, baselines: bool = True) -> dict:
     """Every method on one walk, scored against its mocap truth (deg/s). Top level: for the pool."""
     from app.baselines import BASELINES, baseline_available, hold_onto
     from app.io.reference_file import read_reference_file
     from app.io.tyrex import read_tyrex_android
     from estimator.calibrator import CalibratorConfig, run_calibrator
-    from estimator.scoring import reference_on, score_against_truth
+    from estimator.scoring import score_against_truth
 
     folder = TYREX_ROOT / "android" / name
     rec = read_tyrex_android(folder)
@@ -51,13 +68,8 @@ def score_walk(name: str, truth_path: str | None = None, baselines: bool = True)
     c0 = time.perf_counter()
     states = run_calibrator(rec.t_s, rec.gyro_rad_s, rec.accel_m_s2, rec.mag_uT, CalibratorConfig())
     elapsed = time.perf_counter() - c0
-    t = np.array([s.t_s for s in states])
-    b = np.array([s.gyro_bias_rad_s for s in states]) / DEG
-    sg = np.array([s.gyro_bias_sigma_rad_s for s in states]) / DEG
-    pub = np.array([s.published for s in states], bool)
-    pb = np.array([s.published_bias_rad_s for s in states]) / DEG
-    rb, rs = reference_on(t, ref.bias_rad_s / DEG, ref.sigma_rad_s / DEG, ref.times_on_input(t0))
-    scores = {"gyrocal": score_against_truth(t, b, rb, rs, sigma=sg, published=pub, published_bias=pb, t_start=t0)}
+    gyrocal, t, rb, rs = score_states(states, ref, t0, t0)
+    scores = {"gyrocal": gyrocal}
     android = rec.meta.get("android_bias_rad_s")
     if android is not None:
         scores["android"] = score_against_truth(t, hold_onto(t, rec.t_s, android) / DEG, rb, rs, t_start=t0)

@@ -84,30 +84,20 @@ def score_variant(args) -> dict:
     from app.io.reference_file import read_reference_file
     from app.io.tyrex import read_tyrex_android
     from estimator.calibrator import CalibratorConfig, run_calibrator
-    from estimator.scoring import reference_on, score_against_truth
 
-    from .mocap import MOCAP_TRUTH, TYREX_ROOT
+    from .mocap import MOCAP_TRUTH, TYREX_ROOT, score_states
 
     name, variant, seed = args
     folder = TYREX_ROOT / "android" / name
     rec = read_tyrex_android(folder)
     ref = read_reference_file(MOCAP_TRUTH, walk=name, input_path=folder)
-    b_ref = ref.bias_rad_s if ref.bias_rad_s.ndim == 1 else ref.bias_rad_s.mean(axis=0)
-    t, g, a, m, shift = variant_input(variant, rec.t_s, rec.gyro_rad_s, rec.accel_m_s2, rec.mag_uT, b_ref, seed)
+    t, g, a, m, shift = variant_input(variant, rec.t_s, rec.gyro_rad_s, rec.accel_m_s2, rec.mag_uT,
+                                      ref.mean_bias_rad_s(), seed)
     cfg = CalibratorConfig()
     if variant == NOISY_TOLD:  # the calibrator told the part's noise: the Nexus 5's 0.02 and the added 0.05
         cfg = CalibratorConfig(gyro_arw_dps_sqrt_hz=math.hypot(cfg.gyro_arw_dps_sqrt_hz, NOISE_DPS_SQRT_HZ))
-    states = run_calibrator(t, g, a, m, cfg)
-    te = np.array([s.t_s for s in states])
-    est = np.array([s.gyro_bias_rad_s for s in states]) / DEG
-    sg = np.array([s.gyro_bias_sigma_rad_s for s in states]) / DEG
-    pub = np.array([s.published for s in states], bool)
-    pb = np.array([s.published_bias_rad_s for s in states]) / DEG
-    rb, rs = reference_on(te, ref.bias_rad_s / DEG, ref.sigma_rad_s / DEG, ref.times_on_input(float(rec.t_s[0])))
-    rb = rb + shift / DEG
-    return {"name": name, "variant": variant,
-            "score": score_against_truth(te, est, rb, rs, sigma=sg, published=pub, published_bias=pb,
-                                         t_start=float(t[0]))}
+    score = score_states(run_calibrator(t, g, a, m, cfg), ref, float(rec.t_s[0]), float(t[0]), shift / DEG)[0]
+    return {"name": name, "variant": variant, "score": score}
 
 
 def robustness_rows(variants=VARIANTS, names=None, jobs: int = 2) -> list[dict]:
