@@ -36,6 +36,15 @@ class StopFlag:
         return self.event.is_set()
 
 
+def config_overrides(args) -> dict:
+    """The ``CalibratorConfig`` fields that the options every command shares set (``--latitude``,
+    ``--gyro-noise``); the replay commands add theirs (app.commands.args.config_from_args)."""
+    out = {"latitude_deg": float(getattr(args, "latitude", 45.0))}
+    if getattr(args, "gyro_noise", None) is not None:
+        out["gyro_arw_dps_sqrt_hz"] = float(args.gyro_noise)
+    return out
+
+
 def build_pipeline(args, *, record_path=None):
     """Source + pipeline (+ estimates writer, + recorder) from parsed arguments.
 
@@ -44,10 +53,7 @@ def build_pipeline(args, *, record_path=None):
 
     source, sim_meta = open_device(args.device, context=args.context, duration_s=args.duration,
                                    seed=getattr(args, "seed", 1))
-    extra = {}
-    if getattr(args, "gyro_noise", None) is not None:
-        extra["gyro_arw_dps_sqrt_hz"] = float(args.gyro_noise)
-    config = CalibratorConfig(latitude_deg=float(getattr(args, "latitude", 45.0)), **extra)
+    config = CalibratorConfig(**config_overrides(args))
     configure = None if getattr(args, "no_prior", True) else _with_prior
     inject = getattr(args, "inject_gyro_bias_dps", None)
     pipe = Pipeline(source, config=config, inject_gyro_bias_dps=inject, configure=configure)

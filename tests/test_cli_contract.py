@@ -182,6 +182,12 @@ def test_gyro_noise_option_reaches_the_calibrator_and_is_checked(walk_csv, capsy
     assert config_from_args(ns).gyro_arw_dps_sqrt_hz == CalibratorConfig().gyro_arw_dps_sqrt_hz
     ns.gyro_noise = 0.05
     assert config_from_args(ns).gyro_arw_dps_sqrt_hz == 0.05
+    # the live commands (live, record: app.session.build_pipeline) map the shared options the same way
+    from app.session import config_overrides
+
+    live = argparse.Namespace(latitude=-33.9, gyro_noise=0.05)
+    assert config_overrides(live) == {"latitude_deg": -33.9, "gyro_arw_dps_sqrt_hz": 0.05}
+    assert config_overrides(argparse.Namespace()) == {"latitude_deg": 45.0}
     path, _ = walk_csv
     for bad in ("0", "-0.1", "noisy"):
         with pytest.raises(SystemExit) as e:

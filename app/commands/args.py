@@ -111,9 +111,7 @@ def config_from_args(args):
     """The ``CalibratorConfig`` of ``add_calibrator_arguments``' options."""
     from estimator.calibrator import CalibratorConfig
 
-    extra = {}
-    if getattr(args, "gyro_noise", None) is not None:
-        extra["gyro_arw_dps_sqrt_hz"] = float(args.gyro_noise)
+    from ..session import config_overrides
+
     return CalibratorConfig(accel_coupling=args.accel_coupling, use_mag=not args.no_mag,
-                            gyro_scale=getattr(args, "gyro_scale", DEFAULT_GYRO_SCALE),
-                            latitude_deg=float(getattr(args, "latitude", 45.0)), **extra)
+                            gyro_scale=getattr(args, "gyro_scale", DEFAULT_GYRO_SCALE), **config_overrides(args))
