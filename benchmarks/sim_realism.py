@@ -17,6 +17,9 @@ the same number of simulated walks (``Realism.hard()``, 200 Hz, 120 s), it compa
   dip angle between m and the 1 s mean of the specific force (deg), after removing the hard iron
   (the phone's own estimate for the real walks, the truth for the simulated ones). The real
   ``NoDist`` and ``Dist`` walks are listed separately; the simulated walks have the disturbances on.
+  How much of the walk is disturbed: the share of readings whose |m| is more than 5 and 12 uT off the
+  walk's median (12 uT is about where the calibrator refuses a reading as disturbed), and the median
+  and longest run of readings more than 5 uT off (s).
 - the standing start: per-axis rate std in the first 2 s (the real walks have none: they start
   walking at the first sample).
 
@@ -77,10 +80,15 @@ Measured with the tables above (hard simulated walks against the Tyrex walks of 
   dangling rate in 10-40 Hz (0.5x). There is no model of the sensor's own low-pass filter.
 - **Magnetic disturbances.** Every hard walk has dipole sources of Dist-walk size: the largest
   |m| deviation is comparable (215-372 uT median against 232-460), the 5-95 % ranges of |m| and dip
-  are comparable or larger for hold and dangling and about half for ear and pocket. On the real
-  Dist walks one disturbance lasts 2-13 s (the walker loops past the magnets); the simulated ones
-  last 1-4 s each but come more often. A hard walk without disturbances needs `mag_disturbances`
-  off (then the legacy 5-20 uT Gaussian anomalies; the NoDist walks show 5-10 uT of |m| range).
+  are comparable or larger for hold and dangling and about half for ear and pocket. The share of
+  the walk spent in a disturbed field is that of the Dist walks: |m| is more than 5 uT off its
+  median on 32-55 % of the readings (per-context medians; Dist walks 42-62 %), more than 12 uT off
+  on 19-33 % (Dist 20-36 %; NoDist walks: never). Every simulated walk is a Dist walk in this
+  sense, and the calibrator's heading-axis convergence there is that of the Dist walks. The
+  episodes more than 5 uT off are about as long at the median (0.8-1.6 s against 1.1-1.8 s), but
+  the longest real one is longer (8-12 s, the walker looping past the magnets, against 5-7.5 s).
+  A hard walk without disturbances needs `mag_disturbances` off (then the legacy 5-20 uT Gaussian
+  anomalies; the NoDist walks show 5-10 uT of |m| range).
 - **Innovations.** Real and hard-simulated walks both never see a zero-rate update (legacy: about
   3 per minute, which is where its 1-2 s "convergence" comes from); the stride NIS/dof is about 2x
   real (gait randomness, pauses); the magnetometer acceptance (0.6-0.8) sits between the real
@@ -127,10 +135,23 @@ def walk_metrics(t_s, gyro_rad_s, accel_m_s2, mag_uT, hard_iron_uT) -> dict[str,
         p5, p95 = np.percentile(mn, [5, 95])
         d5, d95 = np.percentile(dip, [5, 95])
         out["mag_lag_ms"] = mag_lag_ms(t_s, gyro_rad_s, mag_uT, hard_iron_uT)
+        dev = np.abs(mn - np.median(mn))
         out.update(mag_norm_range_uT=float(p95 - p5), mag_norm_std_uT=float(mn.std()),
-                   mag_norm_max_dev_uT=float(np.abs(mn - np.median(mn)).max()),
+                   mag_norm_max_dev_uT=float(dev.max()),
+                   mag_disturbed_share=[float(np.mean(dev > 5.0)), float(np.mean(dev > 12.0))],
+                   mag_episode_s=_episode_lengths_s(np.asarray(t_s)[rows], dev > 5.0),
                    dip_range_deg=float(d95 - d5), dip_std_deg=float(dip.std()))
     return out
+
+
+def _episode_lengths_s(t_s: np.ndarray, on: np.ndarray, min_s: float = 0.3) -> list[float]:
+    """Median and longest duration (s) of the runs where ``on`` holds (runs shorter than ``min_s``
+    left out: single readings past a threshold are noise, not a disturbance walked past)."""
+    edges = np.diff(np.r_[0, on.astype(np.int8), 0])
+    starts, stops = np.nonzero(edges == 1)[0], np.nonzero(edges == -1)[0]
+    lengths = [float(t_s[min(b, len(t_s) - 1)] - t_s[a]) for a, b in zip(starts, stops)]
+    lengths = [x for x in lengths if x >= min_s]
+    return [float(np.median(lengths)), float(max(lengths))] if lengths else [0.0, 0.0]
 
 
 def _boxcar(x: np.ndarray, k: int) -> np.ndarray:
@@ -325,6 +346,10 @@ _ROWS = (  # (label, key, index or None, format)
     ("start: rate std, lowest axis (deg/s)", "start_std_dps", 0, "{:.2f}"),
     ("|m| 5-95 % range (uT)", "mag_norm_range_uT", None, "{:.1f}"),
     ("|m| max deviation (uT)", "mag_norm_max_dev_uT", None, "{:.0f}"),
+    ("share of readings with |m| > 5 uT off its median", "mag_disturbed_share", 0, "{:.2f}"),
+    ("share of readings with |m| > 12 uT off its median", "mag_disturbed_share", 1, "{:.2f}"),
+    ("|m| > 5 uT off: median episode (s)", "mag_episode_s", 0, "{:.1f}"),
+    ("|m| > 5 uT off: longest episode (s)", "mag_episode_s", 1, "{:.1f}"),
     ("dip 5-95 % range (deg)", "dip_range_deg", None, "{:.1f}"),
     ("magnetometer lag behind the gyro (ms)", "mag_lag_ms", None, "{:.0f}"),
 )

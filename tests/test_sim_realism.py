@@ -358,3 +358,19 @@ def test_mag_lag_is_drawn_per_seed_and_measurable_from_the_readings():
         sel = w.t_s < w.static_start_s
         got = mag_lag_ms(w.t_s[sel], w.gyro_rad_s[sel], w.mag_uT[sel], w.mag_hard_iron_uT)
         assert abs(got - want_ms) < 5.0, (got, want_ms)
+
+
+def test_disturbance_episodes_are_timed_from_the_readings():
+    """The realism check's disturbance measure: runs of readings off the median field, timed on the
+    readings' clock; a lone reading past the threshold is not an episode."""
+    from benchmarks.sim_realism import _episode_lengths_s
+
+    t = np.arange(0.0, 20.0, 0.1)
+    on = np.zeros(t.size, dtype=bool)
+    on[10:30] = True    # 2.0 s
+    on[50:55] = True    # 0.5 s
+    on[80] = True       # 0.1 s: noise
+    on[150:] = True     # 5.0 s, to the end of the walk
+    med, longest = _episode_lengths_s(t, on)
+    assert longest == pytest.approx(4.9) and med == pytest.approx(2.0)
+    assert _episode_lengths_s(t, np.zeros(t.size, dtype=bool)) == [0.0, 0.0]
