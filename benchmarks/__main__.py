@@ -59,7 +59,8 @@ def robustness_section(jobs: int = 2) -> None:
 
 def hard_sim_section(quick: bool = False) -> None:
     """The hard simulator, with and without the magnetometer (benchmarks/hard_sim.py)."""
-    from .hard_sim import CONTEXTS, DURATION_S, HOLDOUT_SEEDS, SEEDS, hard_sim_rows, holdout_lines, table_lines
+    from .hard_sim import (CONTEXTS, DURATION_S, HOLDOUT_SEEDS, SEEDS, hard_sim_rows, holdout_lines, summary_line,
+                           table_lines)
 
     seeds = SEEDS[:1] if quick else SEEDS
     print(f"\nHard simulator: {len(CONTEXTS)} contexts x {len(seeds)} seeds, every realism switch on")
@@ -74,6 +75,12 @@ def hard_sim_section(quick: bool = False) -> None:
     md()
     for line in lines:
         md(line)
+    # the same walks in a field without the dipole sources: every hard walk is as disturbed as a Dist
+    # walk, and this shows what the calibrator does where the field is closer to the NoDist walks'
+    clean = summary_line(hard_sim_rows(True, seeds=seeds, clean_field=True),
+                         "with the magnetometer, the dipole disturbances off (legacy 5-20 uT anomalies)")
+    print(clean)
+    md(clean)
     if not quick:
         # the same summary on seeds 7-24 (the table's 1-6 are the set the calibrator was tuned on)
         held = holdout_lines(hard_sim_rows(True, seeds=HOLDOUT_SEEDS), hard_sim_rows(False, seeds=HOLDOUT_SEEDS))

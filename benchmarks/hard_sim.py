@@ -31,8 +31,10 @@ def score_walk(args) -> dict:
     from estimator.sim import simulate_walk
     from estimator.sim.realism import Realism
 
-    ctx, seed, with_mag = args
-    w = simulate_walk(ctx, DURATION_S, seed, realism=Realism.hard(), final_static_s=10.0)
+    ctx, seed, with_mag, *rest = args
+    clean_field = bool(rest[0]) if rest else False
+    realism = Realism.hard().with_(mag_disturbances=False) if clean_field else Realism.hard()
+    w = simulate_walk(ctx, DURATION_S, seed, realism=realism, final_static_s=10.0)
     inj = np.array(INJECT_DPS) * DEG
     st = run_calibrator(w.t_s, w.gyro_rad_s + inj, w.accel_m_s2, w.mag_uT if with_mag else None,
                         CalibratorConfig(use_mag=with_mag))
@@ -66,8 +68,10 @@ def score_walk(args) -> dict:
     }
 
 
-def hard_sim_rows(with_mag: bool, jobs: int = 2, contexts=CONTEXTS, seeds=SEEDS) -> list[dict]:
-    work = [(c, s, with_mag) for c in contexts for s in seeds]
+def hard_sim_rows(with_mag: bool, jobs: int = 2, contexts=CONTEXTS, seeds=SEEDS, clean_field: bool = False) -> list[dict]:
+    """``score_walk`` over contexts x seeds; ``clean_field``: the dipole disturbances off (the legacy
+    5-20 uT anomalies instead, a field more like the Tyrex NoDist walks')."""
+    work = [(c, s, with_mag, clean_field) for c in contexts for s in seeds]
     if jobs <= 1:
         return [score_walk(a) for a in work]
     with ProcessPoolExecutor(jobs) as ex:
@@ -108,13 +112,18 @@ def table_lines(rows_mag: list[dict], rows_nomag: list[dict]) -> list[str]:
                        f"{np.median([r['nees'] for r in rs]):.1f} | {pub:.0%} | {fp:.1%} |")
     out.append("")
     for rows, mag in ((rows_mag, "with the magnetometer"), (rows_nomag, "without")):
-        s = summary(rows)
-        out.append(f"- {mag}: worst convergence {s['worst_conv_s']:.0f} s, {s['axes_over_60s']} of {3 * s['n']} "
-                   f"walk-axes not within 0.2 deg/s by 60 s (never: '-'), worst RMS after convergence "
-                   f"{s['worst_rms']:.3f}, mean {s['mean_rms']:.3f} deg/s; coverage >= 0.95 on {s['coverage_ok']} of "
-                   f"{s['n']} walks; NEES median {s['median_nees']:.1f}; {s['published']:.0%} of walk-axes published "
-                   f"at the end, {s['false_publish']:.1%} of epochs publish an axis > 0.2 deg/s off.")
+        out.append(summary_line(rows, mag))
     return out
+
+
+def summary_line(rows: list[dict], label: str) -> str:
+    """One markdown bullet: ``summary`` of ``rows`` in words."""
+    s = summary(rows)
+    return (f"- {label}: worst convergence {s['worst_conv_s']:.0f} s, {s['axes_over_60s']} of {3 * s['n']} "
+            f"walk-axes not within 0.2 deg/s by 60 s (never: '-'), worst RMS after convergence "
+            f"{s['worst_rms']:.3f}, mean {s['mean_rms']:.3f} deg/s; coverage >= 0.95 on {s['coverage_ok']} of "
+            f"{s['n']} walks; NEES median {s['median_nees']:.1f}; {s['published']:.0%} of walk-axes published "
+            f"at the end, {s['false_publish']:.1%} of epochs publish an axis > 0.2 deg/s off.")
 
 
 def holdout_lines(rows_mag: list[dict], rows_nomag: list[dict]) -> list[str]:
