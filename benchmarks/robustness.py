@@ -15,7 +15,11 @@ or 50 Hz and have 1-3 % scale errors. The variants (``VARIANTS``):
 - ``gyro bias +2/-2/-3 deg/s``: added to the rates and to the truth;
 - ``gyro noise +0.05 deg/s/sqrt(Hz)``: white, seeded; and the same with the calibrator told
   (``--gyro-noise 0.054``, the root sum square of the model's 0.02 and the 0.05 added);
-- ``no magnetometer``.
+- ``no magnetometer``;
+- ``started 0.5-3 s later``: the same recording with its first 0.5, 1, 1.5, 2 and 3 s left out (as
+  if record had been pressed a moment later; one row over the 5 x 20 runs): nothing about the phone
+  changes, so how far this row is from ``as recorded`` is the noise floor of every other row, and a
+  calibrator that depends on how calm the first second is shows it here.
 """
 
 from __future__ import annotations
@@ -28,8 +32,10 @@ import numpy as np
 DEG = math.pi / 180.0
 NOISY = "gyro noise +0.05 deg/s/sqrt(Hz)"
 NOISY_TOLD = NOISY + ", --gyro-noise 0.054"
+LATER = {f"started {x:g} s later": x for x in (0.5, 1.0, 1.5, 2.0, 3.0)}
+LATER_ROW = "started 0.5-3 s later (5 starts)"
 VARIANTS = ("as recorded", "100 Hz", "50 Hz", "100 Hz, no low-pass", "gyro scale +2/-2/+1 %",
-            "gyro bias +2/-2/-3 deg/s", NOISY, NOISY_TOLD, "no magnetometer")
+            "gyro bias +2/-2/-3 deg/s", NOISY, NOISY_TOLD, "no magnetometer", *LATER)
 SCALE = np.array([0.02, -0.02, 0.01])
 BIAS_DPS = np.array([2.0, -2.0, -3.0])
 NOISE_DPS_SQRT_HZ = 0.05
@@ -74,6 +80,10 @@ def variant_input(variant: str, t, g, a, m, truth_bias_rad_s: np.ndarray, seed: 
         g = g + np.random.default_rng(seed).normal(0.0, NOISE_DPS_SQRT_HZ * DEG * math.sqrt(rate), g.shape)
     elif variant == "no magnetometer":
         m = None
+    elif variant in LATER:
+        keep = t >= t[0] + LATER[variant]
+        t, g, a = t[keep], g[keep], a[keep]
+        m = None if m is None else m[keep]
     else:
         raise ValueError(f"unknown variant {variant!r}")
     return t, g, a, m, shift
@@ -118,8 +128,11 @@ def table_lines(rows: list[dict]) -> list[str]:
     out = ["| variant | median RMS | worst RMS | walk-axes within 0.10 + 2 unc | later than 60 s | "
            "coverage >= 0.95 | NEES, median | published at the end | false publishes |",
            "|---|---|---|---|---|---|---|---|---|"]
-    for v in dict.fromkeys(r["variant"] for r in rows):
-        sc = [r["score"] for r in rows if r["variant"] == v]
+    def row_of(variant: str) -> str:
+        return LATER_ROW if variant in LATER else variant
+
+    for v in dict.fromkeys(row_of(r["variant"]) for r in rows):
+        sc = [r["score"] for r in rows if row_of(r["variant"]) == v]
         s = summarise_truth_scores(sc)
         late = sum(not (x["axes"][a]["conv_time_s"] <= 60.0) for x in sc for a in "xyz")
         pub = np.mean([[x["axes"][a]["published_end"] for a in "xyz"] for x in sc])

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["align_triad", "level_only"]
+__all__ = ["align_triad", "gyro_compensated_mean", "level_only"]
 
 
 def _orthonormal_triad(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -52,3 +52,26 @@ def level_only(f_b_m_s2, yaw_rad: float = 0.0) -> np.ndarray:
     cy, sy = np.cos(yaw_rad), np.sin(yaw_rad)
     Rz = np.array([[cy, -sy, 0.0], [sy, cy, 0.0], [0.0, 0.0, 1.0]])
     return Rz @ C_nb
+
+
+def gyro_compensated_mean(data: np.ndarray, window_s: float) -> np.ndarray:
+    """The mean specific force of the first ``window_s`` of ``data`` (rows t, gyro(3), accel(3), ...)
+    in the body frame of the first sample: each sample's f turned back by the rotation the gyro
+    measured since. A device that is moving at the start (an arm swinging, a walker mid-stride) has
+    a body frame that turns by tens of degrees within a stride; the plain mean of f then levels it
+    to its mean pose, not the pose at the start. Over whole strides the linear accelerations average
+    out, and the gyro's unknown bias turns the result by at most its rate times the window."""
+    t = data[:, 0]
+    n = max(1, int(np.searchsorted(t, t[0] + window_s, side="right")))
+    R = np.eye(3)
+    acc = np.zeros(3)
+    for k in range(n):
+        acc += R @ data[k, 4:7]
+        if k + 1 < n:
+            w = data[k, 1:4] * (t[k + 1] - t[k])
+            a = float(np.linalg.norm(w))
+            if a > 0.0:
+                kx = w / a
+                K = np.array([[0.0, -kx[2], kx[1]], [kx[2], 0.0, -kx[0]], [-kx[1], kx[0], 0.0]])
+                R = R @ (np.eye(3) + np.sin(a) * K + (1.0 - np.cos(a)) * (K @ K))
+    return acc / n

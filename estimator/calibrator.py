@@ -30,7 +30,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import _core
-from .alignment import level_only
+from .alignment import gyro_compensated_mean, level_only
 from .earth import DEG, earth_rate_n_rad_s, normal_gravity_m_s2
 from .constraints import EpochView, Observation, default_constraints
 from .eskf import ErrorStateFilter
@@ -83,6 +83,25 @@ class CalibratorConfig:
     gyro_scale_sigma0: float = 0.02         # consumer MEMS: 1-3 % per axis
     accel_scale_sigma0: float = 0.01
     att_sigma0_deg: float = 5.0
+    # Initial levelling: the mean specific force over the first align_window_s, each sample turned
+    # back into the first sample's body frame by the rotation the gyro measured since
+    # (alignment.gyro_compensated_mean); 0: the plain mean of the first 0.25 s (as before). Used when
+    # the rate's spread in the first 0.25 s is above align_moving_dps; a still device keeps the plain
+    # mean (which the gyro's own bias would tilt by bias x window / 2: 3 deg for a 4 deg/s bias) and
+    # starts after 0.25 s as before. A device already moving at the start (the Tyrex Swinging walks
+    # swing from the first sample, 50-125 deg/s RMS) was levelled to its mean pose over a quarter of
+    # a swing (hard sim dangling arm: 25-66 deg off, now 3-15), and the tilt error went into the bias
+    # at a confident sigma. Measured on the 20 Tyrex walks started as recorded and 0.5 / 1 / 1.5 / 2
+    # / 3 s later (120 runs, benchmarks/robustness.py), 0 -> 1.5 s: walk-axes within bound 299 -> 326
+    # of 360, coverage >= 0.95 on 107 -> 118 of 120, worst RMS 3.76 -> 1.30 deg/s, 95th percentile
+    # 0.60 -> 0.29, published 67 -> 71 %, axes later than 60 s 100 -> 79, false publishes 0.00 either
+    # way (Guillaume Swinging started 1 s later: 0.57/0.55/0.78 deg/s at coverage 0.00 -> 0.1 or
+    # less at 1.00); as recorded alone 59/60 either way, median 0.053 -> 0.056, 7 -> 8 axes late. The
+    # hard simulator (a standing start) is unchanged. 0.75 / 1.0 / 2.0 s: 317 / 324 / 323 of 360;
+    # 1.0 s puts Dist Swinging x as recorded at 0.28 (0.13 before). A moving start's tilt sigma of 10
+    # or 15 deg instead of att_sigma0_deg: 73-74 late of 360, but the as-recorded worst 0.33 -> 0.63
+    align_window_s: float = 1.5
+    align_moving_dps: float = 10.0  # the rate's spread (std, axes summed) in the first 0.25 s: moving
     vel_sigma0_m_s: float = 1.0
     # process noise
     gyro_arw_dps_sqrt_hz: float = 0.02       # includes unmodelled errors (quantisation, timing)
@@ -365,8 +384,12 @@ class Calibrator:
         self._pending, self._pending_n = [], 0
         out: list[CalibrationState] = []
         if not self._initialized:
-            # wait for 0.25 s of data to level the device and learn the rate
-            if data[-1, 0] - data[0, 0] < 0.25 and not final:
+            # wait for 0.25 s of data to learn the rate and level a still device; a moving one is
+            # levelled over the alignment window (to within two sample periods)
+            span = data[-1, 0] - data[0, 0]
+            dt = span / max(data.shape[0] - 1, 1)
+            if not final and (span < 0.25 or (self._moving_at_start(data)
+                                              and span < self.cfg.align_window_s - 2.0 * dt)):
                 self._pending, self._pending_n = [data], data.shape[0]
                 return out
             self._initialize(data)
@@ -404,6 +427,16 @@ class Calibrator:
         return out
 
     # ------------------------------------------------------------------ initialisation
+    def _moving_at_start(self, data: np.ndarray) -> bool:
+        """Whether the device turns in its first 0.25 s (the rate's spread, axes summed, above
+        ``align_moving_dps``): then it is levelled over ``align_window_s`` with the gyro's rotation
+        taken out. Only the first 0.25 s decide, so the result does not depend on the chunking."""
+        if self.cfg.align_window_s <= 0:
+            return False
+        t = data[:, 0]
+        head = data[: max(2, int(np.searchsorted(t, t[0] + 0.25, side="right")))]
+        return math.sqrt(float(np.sum(head[:, 1:4].var(axis=0)))) > self.cfg.align_moving_dps * DEG
+
     def _initialize(self, data: np.ndarray) -> None:
         cfg = self.cfg
         t = data[:, 0]
@@ -415,6 +448,10 @@ class Calibrator:
         self.nominal_dt = float(np.median(dts)) if dts.size else 0.01
         rate = 1.0 / self.nominal_dt
         f0 = data[: max(1, head), 4:7].mean(axis=0)
+        if self._moving_at_start(data):
+            # turn each sample back to the first pose (a still device keeps the plain mean, which
+            # the gyro's bias would otherwise tilt by bias x window / 2)
+            f0 = gyro_compensated_mean(data, cfg.align_window_s)
         C_nb = level_only(f0)
         self.q_nb = dcm_to_quat(C_nb)
         self.v_n = [0.0, 0.0, 0.0]

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from benchmarks.robustness import VARIANTS, variant_input
+from benchmarks.robustness import NOISY_TOLD, VARIANTS, variant_input
 
 DEG = math.pi / 180.0
 
@@ -59,8 +59,20 @@ def test_scale_bias_noise_and_no_magnetometer():
     np.testing.assert_array_equal(gn, gn2)  # seeded
     assert 0.5 < np.std(gn - g) / (0.05 * DEG * math.sqrt(200.0)) < 1.5
     assert variant_input("no magnetometer", t, g, a, m, b)[3] is None
-    _, gt, _, _, _ = variant_input(VARIANTS[-2], t, g, a, m, b, seed=1)
+    _, gt, _, _, _ = variant_input(NOISY_TOLD, t, g, a, m, b, seed=1)
     np.testing.assert_array_equal(gt, gn)  # told the noise: the same data
-    assert len(VARIANTS) == 9
+    assert len(VARIANTS) == 14
     with pytest.raises(ValueError):
         variant_input("a phone from the future", t, g, a, m, b)
+
+
+def test_a_later_start_leaves_out_the_first_seconds_and_changes_nothing_else():
+    t, g, a, m = _recording(n=800)  # 4 s at 200 Hz
+    b = np.array([0.01, -0.02, 0.07])
+    t1, g1, a1, m1, shift = variant_input("started 1 s later", t, g, a, m, b)
+    assert t1[0] == pytest.approx(1.0) and len(t1) == 600 and np.all(shift == 0.0)
+    np.testing.assert_array_equal(g1, g[200:])
+    np.testing.assert_array_equal(a1, a[200:])
+    np.testing.assert_array_equal(m1, m[200:])
+    t2, *_ = variant_input("started 3 s later", t, g, a, None, b)
+    assert t2[0] == pytest.approx(3.0) and len(t2) == 200
