@@ -81,6 +81,12 @@ def hard_sim_section(quick: bool = False) -> None:
                          "with the magnetometer, the dipole disturbances off (legacy 5-20 uT anomalies)")
     print(clean)
     md(clean)
+    # switched on mid-walk: the standing start and the first steps left out (the Tyrex Swinging
+    # walks swing from their first sample); this is where the in-motion levelling shows
+    mid = summary_line(hard_sim_rows(True, seeds=seeds, start_s=20.0),
+                       "with the magnetometer, switched on mid-walk (the first 20 s left out)")
+    print(mid)
+    md(mid)
     if not quick:
         # the same summary on seeds 7-24 (the table's 1-6 are the set the calibrator was tuned on)
         held = holdout_lines(hard_sim_rows(True, seeds=HOLDOUT_SEEDS), hard_sim_rows(False, seeds=HOLDOUT_SEEDS))

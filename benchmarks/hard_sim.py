@@ -33,10 +33,12 @@ def score_walk(args) -> dict:
 
     ctx, seed, with_mag, *rest = args
     clean_field = bool(rest[0]) if rest else False
+    start_s = float(rest[1]) if len(rest) > 1 else 0.0
     realism = Realism.hard().with_(mag_disturbances=False) if clean_field else Realism.hard()
     w = simulate_walk(ctx, DURATION_S, seed, realism=realism, final_static_s=10.0)
     inj = np.array(INJECT_DPS) * DEG
-    st = run_calibrator(w.t_s, w.gyro_rad_s + inj, w.accel_m_s2, w.mag_uT if with_mag else None,
+    k = w.t_s >= w.t_s[0] + start_s  # start_s > 0: switched on mid-walk
+    st = run_calibrator(w.t_s[k], w.gyro_rad_s[k] + inj, w.accel_m_s2[k], w.mag_uT[k] if with_mag else None,
                         CalibratorConfig(use_mag=with_mag))
     t = np.array([s.t_s for s in st])
     truth = np.column_stack([np.interp(t, w.t_s, w.gyro_bias_rad_s[:, i]) for i in range(3)]) + inj
@@ -68,10 +70,12 @@ def score_walk(args) -> dict:
     }
 
 
-def hard_sim_rows(with_mag: bool, jobs: int = 2, contexts=CONTEXTS, seeds=SEEDS, clean_field: bool = False) -> list[dict]:
+def hard_sim_rows(with_mag: bool, jobs: int = 2, contexts=CONTEXTS, seeds=SEEDS, clean_field: bool = False,
+                  start_s: float = 0.0) -> list[dict]:
     """``score_walk`` over contexts x seeds; ``clean_field``: the dipole disturbances off (the legacy
-    5-20 uT anomalies instead, a field more like the Tyrex NoDist walks')."""
-    work = [(c, s, with_mag, clean_field) for c in contexts for s in seeds]
+    5-20 uT anomalies instead, a field more like the Tyrex NoDist walks'); ``start_s``: the first
+    seconds left out (the device switched on mid-walk, as the Tyrex Swinging walks start)."""
+    work = [(c, s, with_mag, clean_field, start_s) for c in contexts for s in seeds]
     if jobs <= 1:
         return [score_walk(a) for a in work]
     with ProcessPoolExecutor(jobs) as ex:

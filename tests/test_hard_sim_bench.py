@@ -22,3 +22,14 @@ def test_summary_counts_late_and_never_converged_axes_and_false_publishes():
     line = summary_line(rows, "clean field")
     assert line.startswith("- clean field: worst convergence 70 s, 2 of 6 walk-axes")
     assert "coverage >= 0.95 on 1 of 2 walks" in line and "2.0% of epochs" in line
+
+
+def test_a_walk_switched_on_mid_walk_is_scored_from_its_own_start():
+    """score_walk with start_s: the calibrator sees the walk from start_s on, and convergence and
+    the 20 s coverage cut count from there (a 150 s walk started 20 s in has 120 s to the rest)."""
+    from benchmarks.hard_sim import score_walk
+
+    full = score_walk(("pocket", 1, False, False, 0.0))
+    mid = score_walk(("pocket", 1, False, False, 20.0))
+    assert full["epochs"] - mid["epochs"] == 200  # 20 s of 10 Hz output epochs fewer
+    assert all(c <= 120.0 for c in mid["conv_s"] if c == c)
