@@ -50,3 +50,25 @@ def test_a_device_switched_on_mid_swing_is_levelled_to_its_pose_at_the_start():
             errs.append(math.degrees(math.acos(np.clip(d_est @ d_true, -1.0, 1.0))))
         assert errs[0] < 10.0, (start_s, errs)
         assert errs[1] > 20.0, (start_s, errs)
+
+
+def test_a_moving_start_gives_the_same_states_however_the_samples_are_chunked():
+    """Live devices push a few samples at a time: the calibrator waits for the alignment window
+    before it starts, and the states are the same bit for bit as from one push of the whole walk."""
+    from estimator.calibrator import Calibrator
+
+    w = simulate_walk("dangling", 40.0, 2, realism=Realism.hard(), final_static_s=5.0)
+    k = w.t_s >= w.t_s[0] + 12.3
+    t, g, a, m = w.t_s[k][:1200], w.gyro_rad_s[k][:1200], w.accel_m_s2[k][:1200], w.mag_uT[k][:1200]
+    whole = run_calibrator(t, g, a, m, CalibratorConfig())
+    cal = Calibrator(CalibratorConfig())
+    chunked, first_at = [], None
+    for i in range(0, len(t), 7):
+        out = cal.push(t[i:i + 7], g[i:i + 7], a[i:i + 7], m[i:i + 7])
+        if out and first_at is None:
+            first_at = t[min(i + 6, len(t) - 1)] - t[0]
+        chunked.extend(out)
+    chunked.extend(cal.finish())
+    assert [s.gyro_bias_rad_s for s in chunked] == [s.gyro_bias_rad_s for s in whole]
+    assert [s.q_nb for s in chunked] == [s.q_nb for s in whole]
+    assert 1.4 <= first_at <= 1.6  # the first state once the 1.5 s window is in
