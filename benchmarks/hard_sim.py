@@ -31,9 +31,7 @@ def score_walk(args) -> dict:
     from estimator.sim import simulate_walk
     from estimator.sim.realism import Realism
 
-    ctx, seed, with_mag, *rest = args
-    clean_field = bool(rest[0]) if rest else False
-    start_s = float(rest[1]) if len(rest) > 1 else 0.0
+    ctx, seed, with_mag, clean_field, start_s = args
     realism = Realism.hard().with_(mag_disturbances=False) if clean_field else Realism.hard()
     w = simulate_walk(ctx, DURATION_S, seed, realism=realism, final_static_s=10.0)
     inj = np.array(INJECT_DPS) * DEG

@@ -128,6 +128,7 @@ def table_lines(rows: list[dict]) -> list[str]:
     out = ["| variant | median RMS | worst RMS | walk-axes within 0.10 + 2 unc | later than 60 s | "
            "coverage >= 0.95 | NEES, median | published at the end | false publishes |",
            "|---|---|---|---|---|---|---|---|---|"]
+
     def row_of(variant: str) -> str:
         return LATER_ROW if variant in LATER else variant
 

@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .rotation import quat_from_rotvec, quat_mul, quat_normalize, quat_to_dcm
+
 __all__ = ["align_triad", "gyro_compensated_mean", "level_only"]
 
 
@@ -63,15 +65,11 @@ def gyro_compensated_mean(data: np.ndarray, window_s: float) -> np.ndarray:
     out, and the gyro's unknown bias turns the result by at most its rate times the window."""
     t = data[:, 0]
     n = max(1, int(np.searchsorted(t, t[0] + window_s, side="right")))
-    R = np.eye(3)
+    q = (1.0, 0.0, 0.0, 0.0)  # body at sample k -> body at the first sample, integrated as in the mechanization
     acc = np.zeros(3)
     for k in range(n):
-        acc += R @ data[k, 4:7]
+        acc += quat_to_dcm(q) @ data[k, 4:7]
         if k + 1 < n:
-            w = data[k, 1:4] * (t[k + 1] - t[k])
-            a = float(np.linalg.norm(w))
-            if a > 0.0:
-                kx = w / a
-                K = np.array([[0.0, -kx[2], kx[1]], [kx[2], 0.0, -kx[0]], [-kx[1], kx[0], 0.0]])
-                R = R @ (np.eye(3) + np.sin(a) * K + (1.0 - np.cos(a)) * (K @ K))
+            rx, ry, rz = (data[k, 1:4] * (t[k + 1] - t[k])).tolist()
+            q = quat_normalize(quat_mul(q, quat_from_rotvec(rx, ry, rz)))
     return acc / n
